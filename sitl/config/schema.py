@@ -1,0 +1,178 @@
+"""Schemas of the vehicle and scenario files (units in the field descriptions and README)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from sitl.physics.layout import LayoutPreset
+
+PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Vec3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]
+Vec4 = Annotated[list[Finite], Field(min_length=4, max_length=4)]
+
+
+class _Strict(BaseModel):
+    """Frozen, no unknown keys."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
+
+
+class CustomRotor(_Strict):
+    x: Finite
+    y: Finite
+    spin: Literal["ccw", "cw"]
+
+
+class RotorConfig(_Strict):
+    layout: Literal["x", "plus", "plus_doc002", "custom"]
+    arm_length: PositiveFloat | None = None
+    thrust_coefficient: PositiveFloat
+    torque_coefficient: PositiveFloat
+    gyro_inertia: NonNegFloat = 0.0
+    idle_speed: NonNegFloat = 100.0
+    thrust_to_weight: Annotated[float, Field(gt=1.0, le=20.0)] = 2.0
+    custom: Annotated[list[CustomRotor], Field(min_length=4)] | None = None
+
+    @model_validator(mode="after")
+    def _layout_needs(self) -> "RotorConfig":
+        if self.layout == "custom":
+            if self.custom is None:
+                raise ValueError("layout 'custom' needs a 'custom' list of {x, y, spin} rotors")
+        elif self.arm_length is None:
+            raise ValueError(f"layout '{self.layout}' needs 'arm_length' (m, > 0)")
+        return self
+
+    @property
+    def preset(self) -> LayoutPreset | None:
+        return None if self.layout == "custom" else LayoutPreset(self.layout)
+
+
+class VehicleConfig(_Strict):
+    name: str = "vehicle"
+    mass: PositiveFloat
+    gravity: PositiveFloat = 9.8
+    inertia: Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]
+    rotors: RotorConfig
+
+
+class InitialConfig(_Strict):
+    position: Vec3 = [0.0, 0.0, 0.0]
+    velocity: Vec3 = [0.0, 0.0, 0.0]
+    euler: Vec3 = [0.0, 0.0, 0.0]
+    body_rates: Vec3 = [0.0, 0.0, 0.0]
+
+
+class InputConfig(_Strict):
+    rotor_speeds: Annotated[list[NonNegFloat], Field(min_length=1)]
+
+
+class RunConfig(_Strict):
+    duration: PositiveFloat
+    dt: PositiveFloat = 0.001
+    integrator: Literal["document", "rk4"] = "rk4"
+    ground: bool = False
+    control_rate: PositiveFloat = 250.0
+
+    @model_validator(mode="after")
+    def _dt_divides(self) -> "RunConfig":
+        n = self.duration / self.dt
+        if abs(n - round(n)) > 1e-6 * max(1.0, n):
+            raise ValueError(f"dt = {self.dt} s must divide duration = {self.duration} s")
+        ratio = (1.0 / self.dt) / self.control_rate
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            raise ValueError(
+                f"control_rate = {self.control_rate} Hz must divide the physics rate 1/dt = "
+                f"{1.0 / self.dt:g} Hz")
+        return self
+
+
+class HomeConfig(_Strict):
+    latitude: Annotated[float, Field(ge=-90.0, le=90.0)] = 47.397742
+    longitude: Annotated[float, Field(ge=-180.0, le=180.0)] = 8.545594
+    altitude: Finite = 488.0
+
+
+class SensorNoiseConfig(_Strict):
+    noise: bool = False
+    gyro_noise: NonNegFloat = 0.003        # rad/s (1 sigma)
+    gyro_bias: NonNegFloat = 0.0           # rad/s (1 sigma of the constant bias)
+    accel_noise: NonNegFloat = 0.05        # m/s^2
+    baro_noise: NonNegFloat = 0.1          # m
+    mag_noise: NonNegFloat = 0.002         # gauss
+    gps_noise: NonNegFloat = 0.3           # m horizontal
+    position_noise: NonNegFloat = 0.02     # m, estimate
+    velocity_noise: NonNegFloat = 0.02     # m/s, estimate
+    attitude_noise: NonNegFloat = 0.002    # rad, estimate
+
+
+class DisturbanceConfig(_Strict):
+    """Document 002's external force r and moment n, in FRD, over [start, end) s."""
+
+    start: NonNegFloat = 0.0
+    end: PositiveFloat = 1e12
+    force: Vec3 = [0.0, 0.0, 0.0]
+    moment: Vec3 = [0.0, 0.0, 0.0]
+    frame: Literal["body", "world"] = "body"
+
+
+SetpointKind = Literal[
+    "arm", "disarm", "takeoff", "hold", "goto", "land",
+    "position", "velocity", "acceleration", "attitude", "rates", "rotors",
+]
+
+
+class SetpointConfig(_Strict):
+    t: NonNegFloat
+    kind: SetpointKind
+    position: Vec3 | None = None          # m NED
+    velocity: Vec3 | None = None          # m/s NED
+    acceleration: Vec3 | None = None      # m/s^2 NED
+    euler: Vec3 | None = None             # rad (attitude)
+    rates: Vec3 | None = None             # rad/s FRD
+    thrust: Annotated[float, Field(ge=0.0, le=1.0)] | None = None  # collective, 0..1
+    yaw: Finite | None = None             # rad
+    yaw_rate: Finite | None = None        # rad/s
+    altitude: PositiveFloat | None = None  # m above home (takeoff)
+    speed: PositiveFloat | None = None    # m/s (goto)
+    rotor_speeds: list[NonNegFloat] | None = None  # rad/s
+
+    @model_validator(mode="after")
+    def _values_for_kind(self) -> "SetpointConfig":
+        need = {
+            "position": ("position",), "velocity": ("velocity",),
+            "acceleration": ("acceleration",), "attitude": ("euler", "thrust"),
+            "rates": ("rates", "thrust"), "rotors": ("rotor_speeds",), "goto": ("position",),
+        }.get(self.kind, ())
+        missing = [k for k in need if getattr(self, k) is None]
+        if missing:
+            raise ValueError(f"kind '{self.kind}' needs {', '.join(repr(m) for m in missing)}")
+        return self
+
+
+ParamValue = Union[int, float]
+
+
+class ScenarioConfig(_Strict):
+    vehicle: str
+    seed: Annotated[int, Field(ge=0)] = 0
+    initial: InitialConfig = InitialConfig()
+    input: InputConfig | None = None
+    run: RunConfig
+    home: HomeConfig = HomeConfig()
+    sensors: SensorNoiseConfig = SensorNoiseConfig()
+    params: dict[str, ParamValue] = {}
+    disturbances: list[DisturbanceConfig] = []
+    setpoints: list[SetpointConfig] = []
+
+    @model_validator(mode="after")
+    def _one_input(self) -> "ScenarioConfig":
+        if self.input is None and not self.setpoints:
+            raise ValueError("needs either [input] rotor_speeds (open loop) or [[setpoints]] "
+                             "(closed loop)")
+        if self.input is not None and self.setpoints:
+            raise ValueError("has both [input] and [[setpoints]]; use one of them")
+        return self

@@ -1,0 +1,1 @@
+"""Writing results: CSV logs and plots."""

@@ -1,0 +1,1 @@
+"""Rigid-body quadrotor physics: pure functions over arrays (no sockets, no threads, no wall clock)."""

@@ -1,0 +1,77 @@
+"""A vehicle's physical model built from its config: constants, allocation, rotor limits."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sitl.config.schema import VehicleConfig
+from sitl.physics.layout import (
+    CCW, CW, Rotor, allocation_matrix, gyro_coefficients, mixing_matrix, preset_rotors,
+)
+from sitl.physics.state import P_GRAVITY, P_IXX, P_IYY, P_IZZ, P_JRP, P_MASS, PARAM_DIM
+
+
+@dataclass(frozen=True, eq=False)
+class VehicleModel:
+    """Everything the physics and the mixer need to know about one airframe."""
+
+    name: str
+    mass_kg: float
+    gravity_mps2: float
+    inertia_kgm2: tuple[float, float, float]
+    rotors: tuple[Rotor, ...]
+    ct: float                    # N / (rad/s)^2
+    cm: float                    # N m / (rad/s)^2
+    jrp_kgm2: float
+    idle_speed_radps: float
+    max_speed_radps: float
+    alloc: np.ndarray            # (4, R)
+    gyro: np.ndarray             # (R,)
+    mix: np.ndarray              # (R, 4)
+
+    @property
+    def n_rotors(self) -> int:
+        return len(self.rotors)
+
+    @property
+    def hover_speed_radps(self) -> float:
+        """Equal rotor speed whose thrust equals the weight: sqrt(m g / (R cT))."""
+        return math.sqrt(self.mass_kg * self.gravity_mps2 / (self.n_rotors * self.ct))
+
+    @property
+    def max_thrust_n(self) -> float:
+        return self.n_rotors * self.ct * self.max_speed_radps ** 2
+
+    def params_row(self) -> np.ndarray:
+        """This vehicle's row of the kernels' parameter array."""
+        p = np.zeros(PARAM_DIM)
+        p[P_MASS] = self.mass_kg
+        p[P_GRAVITY] = self.gravity_mps2
+        p[P_IXX], p[P_IYY], p[P_IZZ] = self.inertia_kgm2
+        p[P_JRP] = self.jrp_kgm2
+        return p
+
+
+def build_vehicle_model(cfg: VehicleConfig) -> VehicleModel:
+    """The physical model of a validated vehicle config."""
+    rc = cfg.rotors
+    if rc.preset is not None:
+        assert rc.arm_length is not None
+        rotors = preset_rotors(rc.preset, rc.arm_length)
+    else:
+        assert rc.custom is not None
+        rotors = tuple(Rotor(r.x, r.y, CCW if r.spin == "ccw" else CW) for r in rc.custom)
+    alloc = allocation_matrix(rotors, rc.thrust_coefficient, rc.torque_coefficient)
+    n = len(rotors)
+    max_speed = math.sqrt(rc.thrust_to_weight * cfg.mass * cfg.gravity / (n * rc.thrust_coefficient))
+    return VehicleModel(
+        name=cfg.name, mass_kg=cfg.mass, gravity_mps2=cfg.gravity,
+        inertia_kgm2=(cfg.inertia[0], cfg.inertia[1], cfg.inertia[2]),
+        rotors=rotors, ct=rc.thrust_coefficient, cm=rc.torque_coefficient,
+        jrp_kgm2=rc.gyro_inertia, idle_speed_radps=min(rc.idle_speed, max_speed),
+        max_speed_radps=max_speed, alloc=alloc, gyro=gyro_coefficients(rotors),
+        mix=mixing_matrix(alloc),
+    )

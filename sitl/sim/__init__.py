@@ -1,0 +1,1 @@
+"""The simulation loop: the only place where time advances."""

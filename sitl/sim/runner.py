@@ -1,0 +1,19 @@
+"""`sitl simulate`: pick the open-loop or the closed-loop runner for a scenario."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sitl.config.loader import Scenario
+from sitl.physics.bodies import Integrator
+from sitl.sim.openloop import CSV_COLUMNS, run_open_loop
+
+
+def simulate_scenario(scenario: Scenario,
+                      integrator: Integrator | None = None) -> tuple[list[str], np.ndarray]:
+    """Run a scenario without any network: (CSV columns, rows)."""
+    if scenario.config.input is not None:
+        return list(CSV_COLUMNS), run_open_loop(scenario, integrator)
+    from sitl.sim.closedloop import run_closed_loop
+
+    return run_closed_loop(scenario, integrator)
