@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import re
 import tomllib
+import types
+import typing
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, Literal, TypeVar
 
+import annotated_types as at
 from pydantic import BaseModel, ValidationError
+from pydantic.fields import FieldInfo
 
 from sitl.config.errors import ConfigError
 from sitl.config.schema import ScenarioConfig, VehicleConfig
@@ -51,13 +56,103 @@ def _model_of(annotation: Any) -> type[BaseModel] | None:
     return None
 
 
+def _field(model: type[BaseModel], loc: tuple[Any, ...]) -> FieldInfo | None:
+    """The field that loc names (its last key; list indices and pydantic's tags skipped)."""
+    current: Any = model
+    found: FieldInfo | None = None
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        fields = getattr(current, "model_fields", None)
+        if not fields or part not in fields:
+            if found is not None and not _is_key(part):
+                continue  # a pydantic tag such as 'list[...]' below the field
+            return None
+        found = fields[part]
+        current = _model_of(found.annotation)
+    return found
+
+
+def _is_key(part: Any) -> bool:
+    return not str(part).startswith(("function-", "list[", "union[")) and part not in (
+        "int", "float", "str", "bool")
+
+
+def _constraints(field: FieldInfo) -> list[Any]:
+    """The field's own constraints, also those inside an Optional[Annotated[...]]."""
+    out = list(field.metadata)
+
+    def walk(ann: Any) -> None:
+        if typing.get_origin(ann) is typing.Annotated:
+            for meta in ann.__metadata__:
+                out.extend(meta.metadata if isinstance(meta, FieldInfo) else [meta])
+            walk(typing.get_args(ann)[0])
+        elif typing.get_origin(ann) in (typing.Union, types.UnionType):
+            for arg in typing.get_args(ann):
+                walk(arg)
+
+    walk(field.annotation)
+    return out
+
+
+def _length_bounds(field: FieldInfo | None) -> tuple[int | None, int | None]:
+    lo = hi = None
+    for c in _constraints(field) if field is not None else ():
+        if isinstance(c, at.MinLen):
+            lo = c.min_length
+        elif isinstance(c, at.MaxLen):
+            hi = c.max_length
+    return lo, hi
+
+
+def _bounds_text(constraints: list[Any]) -> str:
+    parts = []
+    for c in constraints:
+        for cls, attr, op in ((at.Gt, "gt", ">"), (at.Ge, "ge", ">="), (at.Lt, "lt", "<"),
+                              (at.Le, "le", "<=")):
+            if isinstance(c, cls):
+                parts.append(f"{op} {getattr(c, attr):g}")
+    return " " + " and ".join(parts) if parts else ""
+
+
+def _expected(field: FieldInfo | None) -> str | None:
+    """What a field accepts, in words ('a number > 0', 'a list of exactly 3 values', ...)."""
+    if field is None:
+        return None
+    ann: Any = field.annotation
+    if typing.get_origin(ann) in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(ann) if a is not type(None)]
+    else:
+        args = [ann]
+    ann = args[0] if len(args) == 1 else ann
+    if typing.get_origin(ann) is typing.Annotated:
+        ann = typing.get_args(ann)[0]
+    if _model_of(ann) is not None and typing.get_origin(ann) is not list:
+        return "a table"
+    if typing.get_origin(ann) is Literal:
+        return "one of " + ", ".join(repr(a) for a in typing.get_args(ann))
+    if ann is float:
+        return "a number" + _bounds_text(_constraints(field))
+    if ann is int:
+        return "an integer" + _bounds_text(_constraints(field))
+    if ann is bool:
+        return "true or false"
+    if ann is str:
+        return "a string"
+    if typing.get_origin(ann) is list:
+        lo, hi = _length_bounds(field)
+        count = f"exactly {lo} " if lo is not None and lo == hi else (
+            f"at least {lo} " if lo is not None else "")
+        return f"a list of {count}values"
+    return None
+
+
 def _dotted(loc: tuple[Any, ...]) -> str:
     out = ""
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
-        elif not str(part).startswith(("function-", "list[", "union[")) and part not in (
-                "int", "float", "str", "bool"):
+        elif _is_key(part):
             out += ("." if out else "") + str(part)
     return out
 
@@ -68,19 +163,28 @@ def _describe(model: type[BaseModel], err: dict[str, Any]) -> tuple[str | None, 
     kind = err["type"]
     got = err.get("input")
     if kind == "missing":
-        return key, "missing required key"
+        expected = _expected(_field(model, loc))
+        return key, "missing required key" + (f"; expected {expected}" if expected else "")
     if kind == "extra_forbidden":
         allowed = _allowed_keys(model, loc)
         hint = f"; allowed keys: {', '.join(allowed)}" if allowed else ""
         return key, f"unknown key{hint}"
     if kind in ("too_short", "too_long"):
         ctx = err.get("ctx", {})
-        lo, hi = ctx.get("min_length"), ctx.get("max_length")
+        lo, hi = _length_bounds(_field(model, loc))
+        lo = ctx.get("min_length", lo) if lo is None else lo
+        hi = ctx.get("max_length", hi) if hi is None else hi
         n = len(got) if hasattr(got, "__len__") else "?"
         want = f"exactly {lo}" if lo == hi and lo is not None else (
             f"at least {lo}" if kind == "too_short" else f"at most {hi}")
         return key, f"needs {want} values, got {n}"
     msg = str(err["msg"]).replace("Input should be", "must be").replace("Value error, ", "")
+    if kind == "value_error":
+        # a table's cross-key check ("dt = 0.003 s must divide ...") names its key first
+        m = re.match(r"(\w+) = ", msg)
+        allowed = _allowed_keys(model, loc + ("",))
+        if m and allowed and m.group(1) in allowed:
+            key = f"{key}.{m.group(1)}" if key else m.group(1)
     if kind.startswith("value_error") or got is None or isinstance(got, dict):
         return key, msg
     return key, f"{msg} (got {got!r})"

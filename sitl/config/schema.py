@@ -64,6 +64,7 @@ class InitialConfig(_Strict):
     velocity: Vec3 = [0.0, 0.0, 0.0]
     euler: Vec3 = [0.0, 0.0, 0.0]
     body_rates: Vec3 = [0.0, 0.0, 0.0]
+    armed: bool = False   # closed loop: start armed, holding (in the air) the initial position
 
 
 class InputConfig(_Strict):

@@ -153,11 +153,13 @@ def _step_document(p, x, f, tx, ty, tz, om, fext, mext, dt, dcm):
 
 
 @njit(cache=True)
-def _ground_contact(p, x, f, ground_d):
+def _ground_contact(p, x, f, ground_d, prev):
     """Flat ground at ground_d (NED down of the contact plane): no sinking, no jitter, no drift.
 
     Touching or below the plane, the vehicle is put back on it and cannot move downwards.
-    While the thrust cannot lift it, it rests: level, motionless, yaw kept.
+    While the thrust cannot lift it, it rests: level, motionless, yaw kept.  prev is the state
+    before this step: a vehicle that was already resting keeps its horizontal position and yaw
+    (the step's rotor torques and tilt must not creep it along or around the ground).
     Returns True while in contact.
     """
     if x[POS_D] < ground_d:
@@ -174,6 +176,10 @@ def _ground_contact(p, x, f, ground_d):
         x[WX] = 0.0
         x[WY] = 0.0
         x[WZ] = 0.0
+        if prev[POS_D] >= ground_d:  # was resting already: stay exactly where it was
+            x[POS_N] = prev[POS_N]
+            x[POS_E] = prev[POS_E]
+            x[YAW] = prev[YAW]
         x[ROLL] = 0.0
         x[PITCH] = 0.0
         qw, qx, qy, qz = euler_to_quat(0.0, 0.0, x[YAW])
@@ -199,6 +205,7 @@ def step(state: np.ndarray, params: np.ndarray, alloc: np.ndarray, gyro: np.ndar
     k3 = np.empty(STATE_DIM)
     k4 = np.empty(STATE_DIM)
     tmp = np.empty(STATE_DIM)
+    prev = np.empty(STATE_DIM)
     dcm = np.empty((3, 3))
     for i in range(state.shape[0]):
         x = state[i]
@@ -209,10 +216,12 @@ def step(state: np.ndarray, params: np.ndarray, alloc: np.ndarray, gyro: np.ndar
         use_ground = not math.isnan(ground_d[i])
         touching = False
         for _ in range(n_steps):
+            if use_ground:
+                prev[:] = x
             if integrator == INTEGRATOR_RK4:
                 _step_rk4(p, x, f, tx, ty, tz, om, fext, mext, dt_s, k1, k2, k3, k4, tmp, dcm)
             else:
                 _step_document(p, x, f, tx, ty, tz, om, fext, mext, dt_s, dcm)
             if use_ground:
-                touching = _ground_contact(p, x, f, ground_d[i])
+                touching = _ground_contact(p, x, f, ground_d[i], prev)
         contact[i] = touching

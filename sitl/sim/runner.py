@@ -16,4 +16,5 @@ def simulate_scenario(scenario: Scenario,
         return list(CSV_COLUMNS), run_open_loop(scenario, integrator)
     from sitl.sim.closedloop import run_closed_loop
 
-    return run_closed_loop(scenario, integrator)
+    result = run_closed_loop(scenario, integrator)
+    return result.columns, result.rows

@@ -1,0 +1,1 @@
+"""What a flight stack does on board: parameters, cascaded control, mixer, modes and primitives."""

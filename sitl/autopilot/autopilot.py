@@ -1,0 +1,324 @@
+"""One vehicle's commander and navigator: arming, modes, flight primitives, auto-disarm.
+
+Pure logic on the simulation clock: each control tick it reads the state estimate and writes
+the setpoint row that the cascaded controller (sitl.autopilot.control) tracks.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from enum import Enum
+
+import numpy as np
+
+from sitl.autopilot.land_detector import LandDetector
+from sitl.autopilot.modes import CommandResult, FlightMode, LandedState, Refusal
+from sitl.autopilot.parameters import Parameters
+from sitl.autopilot.setpoint import (
+    SP_ACC, SP_KIND, SP_POS, SP_Q, SP_RATES, SP_ROTORS, SP_THRUST, SP_VEL, SP_YAW, SP_YAWRATE,
+    SetpointKind,
+)
+from sitl.autopilot.trajectory import LineTrajectory, Limits, YawTrajectory
+from sitl.physics.model import VehicleModel
+from sitl.physics.state import POS, POS_D, VEL, YAW
+
+ARRIVED_RADIUS_M = 0.1  # takeoff complete once the vehicle is this close to the target
+
+
+class _RtlPhase(Enum):
+    CLIMB = "climb"
+    RETURN = "return"
+    LAND = "land"
+
+
+class Autopilot:
+    """Commander + navigator of one vehicle.  Commands return a CommandResult."""
+
+    def __init__(self, params: Parameters, model: VehicleModel, ground_d_m: float,
+                 home_ned_m: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+        self.params = params
+        self.model = model
+        self.ground_d_m = ground_d_m          # NED down of the ground plane under the vehicle
+        self.home_ned_m = np.array(home_ned_m, dtype=float)
+        self.armed = False
+        self.mode = FlightMode.HOLD
+        self.land_detector = LandDetector(landed=True)
+        self.events: list[str] = []           # human-readable notices (STATUSTEXT later)
+        self._t_s = 0.0
+        self._est: np.ndarray | None = None
+        self._traj: LineTrajectory | None = None
+        self._yaw: YawTrajectory | None = None
+        self._direct: np.ndarray | None = None
+        self._rtl_phase = _RtlPhase.CLIMB
+        self._rtl_alt_d_m = 0.0
+        self._armed_at_s = 0.0
+        self._landed_at_s = 0.0
+        self._has_flown = False
+        self._pending_air_start = False
+        self._thrust_below_weight = True
+
+    # ----------------------------------------------------------------- state the outside reads
+    @property
+    def landed(self) -> bool:
+        return self.land_detector.landed
+
+    @property
+    def landed_state(self) -> LandedState:
+        if self.landed:
+            return LandedState.ON_GROUND
+        if self.mode is FlightMode.TAKEOFF:
+            return LandedState.TAKEOFF
+        if self.mode is FlightMode.LAND or (
+                self.mode is FlightMode.RTL and self._rtl_phase is _RtlPhase.LAND):
+            return LandedState.LANDING
+        return LandedState.IN_AIR
+
+    def _notice(self, text: str) -> None:
+        self.events.append(text)
+
+    def _set_mode(self, mode: FlightMode) -> None:
+        if mode is not self.mode:
+            self.mode = mode
+            self._notice(f"Mode: {mode.value}")
+
+    def _refuse(self, refusal: Refusal, reason: str) -> CommandResult:
+        self._notice(reason)
+        return CommandResult.refuse(refusal, reason)
+
+    # ----------------------------------------------------------------------------- commands
+    def arm(self) -> CommandResult:
+        if self.armed:
+            return CommandResult.ok()
+        if not self.landed:
+            return self._refuse(Refusal.TEMPORARILY_REJECTED, "Arming denied: not landed")
+        self.armed = True
+        self._armed_at_s = self._t_s
+        self._has_flown = False
+        self._notice("Armed")
+        return CommandResult.ok()
+
+    def disarm(self, force: bool = False) -> CommandResult:
+        if not self.armed:
+            return CommandResult.ok()
+        if not self.landed and not force:
+            return self._refuse(Refusal.TEMPORARILY_REJECTED,
+                                "Disarming denied: not landed (force with 21196)")
+        self._disarm("Disarmed")
+        return CommandResult.ok()
+
+    def _disarm(self, text: str) -> None:
+        self.armed = False
+        self._direct = None
+        self._notice(text)
+
+    def takeoff(self, altitude_m: float | None = None) -> CommandResult:
+        """Climb to altitude_m above home (NaN/None: MIS_TAKEOFF_ALT), then hold."""
+        if not self.armed:
+            return self._refuse(Refusal.TEMPORARILY_REJECTED, "Takeoff denied: not armed")
+        alt = self.params["MIS_TAKEOFF_ALT"] if altitude_m is None or math.isnan(altitude_m) \
+            else float(altitude_m)
+        if not math.isfinite(alt) or alt <= 0.0:
+            return self._refuse(Refusal.DENIED, f"Takeoff denied: bad altitude {alt!r}")
+        pos, vel = self._est_pos_vel()
+        target = np.array([pos[0], pos[1], self.home_ned_m[2] - alt])
+        self._start_line(pos, vel if not self.landed else np.zeros(3), target)
+        self._set_mode(FlightMode.TAKEOFF)
+        return CommandResult.ok()
+
+    def hold(self) -> CommandResult:
+        """Stop and hold position and heading."""
+        self._set_mode(FlightMode.HOLD)
+        self._enter_hold()
+        return CommandResult.ok()
+
+    def goto(self, pos_ned_m: Sequence[float], speed_mps: float | None = None,
+             yaw_rad: float | None = None) -> CommandResult:
+        """Fly to a point (NED m) in Hold, at speed_mps (None: MPC_XY_CRUISE), then hold."""
+        if not self.armed or self.landed:
+            return self._refuse(Refusal.TEMPORARILY_REJECTED, "Reposition denied: not in air")
+        target = np.array(pos_ned_m, dtype=float)
+        if not np.all(np.isfinite(target)):
+            return self._refuse(Refusal.DENIED, "Reposition denied: target not finite")
+        if speed_mps is not None and not (math.isfinite(speed_mps) and speed_mps > 0.0):
+            return self._refuse(Refusal.DENIED, f"Reposition denied: bad speed {speed_mps!r}")
+        self._set_mode(FlightMode.HOLD)
+        pos, vel = self._est_pos_vel()
+        self._start_line(self._traj.pos_ned_m if self._traj else pos,
+                         self._traj.vel_ned_mps if self._traj else vel, target, speed_mps)
+        if yaw_rad is not None and math.isfinite(yaw_rad):
+            assert self._yaw is not None
+            self._yaw.set_target(yaw_rad)
+        return CommandResult.ok()
+
+    def land(self) -> CommandResult:
+        """Descend where the vehicle is, detect touchdown, then auto-disarm."""
+        self._set_mode(FlightMode.LAND)
+        self._enter_hold()
+        return CommandResult.ok()
+
+    def return_to_launch(self) -> CommandResult:
+        """Climb to RTL_RETURN_ALT (or stay higher), fly home, land."""
+        if not self.armed or self.landed:
+            return self._refuse(Refusal.TEMPORARILY_REJECTED, "Return denied: not in air")
+        pos, vel = self._est_pos_vel()
+        self._rtl_alt_d_m = min(pos[POS_D], self.home_ned_m[2] - self.params["RTL_RETURN_ALT"])
+        self._rtl_phase = _RtlPhase.CLIMB
+        self._start_line(pos, vel, np.array([pos[0], pos[1], self._rtl_alt_d_m]))
+        self._set_mode(FlightMode.RTL)
+        return CommandResult.ok()
+
+    def set_direct(self, kind: SetpointKind, *, pos: Sequence[float] | None = None,
+                   vel: Sequence[float] | None = None, acc: Sequence[float] | None = None,
+                   yaw: float | None = None, yaw_rate: float | None = None,
+                   q: Sequence[float] | None = None, rates: Sequence[float] | None = None,
+                   thrust: float | None = None,
+                   rotor_speeds: Sequence[float] | None = None) -> CommandResult:
+        """Track a raw setpoint (offboard-style); None fields are not controlled."""
+        row = np.full(self._sp_dim, np.nan)
+        row[SP_KIND] = kind
+        for sl, v in ((SP_POS, pos), (SP_VEL, vel), (SP_ACC, acc), (SP_Q, q),
+                      (SP_RATES, rates)):
+            if v is not None:
+                row[sl] = v
+        if rotor_speeds is not None:
+            row[SP_ROTORS.start:SP_ROTORS.start + len(rotor_speeds)] = rotor_speeds
+        row[SP_YAW] = np.nan if yaw is None else yaw
+        row[SP_YAWRATE] = np.nan if yaw_rate is None else yaw_rate
+        row[SP_THRUST] = np.nan if thrust is None else thrust
+        self._direct = row
+        self._set_mode(FlightMode.OFFBOARD)
+        return CommandResult.ok()
+
+    def start_in_air(self) -> None:
+        """Begin armed and airborne, holding the first estimated position (scenarios)."""
+        self.armed = True
+        self._has_flown = True
+        self.land_detector.landed = False
+        self._pending_air_start = True
+
+    # ----------------------------------------------------------------------------- helpers
+    _sp_dim = SP_ROTORS.stop
+
+    def _est_pos_vel(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._est is None:
+            return self.home_ned_m.copy(), np.zeros(3)
+        return self._est[POS].copy(), self._est[VEL].copy()
+
+    def _limits(self, speed_xy: float | None = None) -> Limits:
+        p = self.params
+        up = p["MPC_TKO_SPEED"] if self.mode is FlightMode.TAKEOFF else p["MPC_Z_VEL_MAX_UP"]
+        return Limits(speed_xy=speed_xy or p["MPC_XY_CRUISE"], speed_up=up,
+                      speed_down=p["MPC_Z_VEL_MAX_DN"], acc_xy=p["MPC_ACC_HOR"],
+                      acc_up=p["MPC_ACC_UP_MAX"], acc_down=p["MPC_ACC_DOWN_MAX"])
+
+    def _start_line(self, pos: np.ndarray, vel: np.ndarray, target: np.ndarray,
+                    speed_xy: float | None = None) -> None:
+        self._traj = LineTrajectory(pos, vel)
+        self._traj.set_target(target)
+        self._speed_xy = speed_xy
+        yaw = float(self._est[YAW]) if self._est is not None else 0.0
+        if self._yaw is None:
+            self._yaw = YawTrajectory(yaw)
+
+    def _enter_hold(self) -> None:
+        """Brake to the stopping point and hold there, keeping the heading."""
+        pos, vel = self._est_pos_vel()
+        p = self.params
+        stop = pos.copy()
+        stop[:2] += vel[:2] * np.hypot(*vel[:2]) / (2.0 * p["MPC_ACC_HOR"])
+        acc_v = p["MPC_ACC_DOWN_MAX"] if vel[2] > 0 else p["MPC_ACC_UP_MAX"]
+        stop[2] += vel[2] * abs(vel[2]) / (2.0 * acc_v)
+        self._start_line(pos, vel, stop)
+        if self._est is not None:
+            self._yaw = YawTrajectory(float(self._est[YAW]))
+
+    def _descent_speed(self, height_m: float) -> float:
+        p = self.params
+        fast, slow = p["MPC_Z_VEL_MAX_DN"], p["MPC_LAND_SPEED"]
+        alt1, alt2 = p["MPC_LAND_ALT1"], p["MPC_LAND_ALT2"]
+        if height_m <= alt2:
+            return slow
+        if height_m >= alt1 or alt1 <= alt2:
+            return fast
+        return slow + (fast - slow) * (height_m - alt2) / (alt1 - alt2)
+
+    # ------------------------------------------------------------------------ control tick
+    def update(self, t_us: int, dt_s: float, est: np.ndarray, thrust_n: float,
+               sp: np.ndarray) -> None:
+        """One control tick: read the estimate row, write the setpoint row sp."""
+        self._t_s = t_us * 1e-6
+        self._est = est
+        if self._pending_air_start:
+            self._pending_air_start = False
+            self._set_mode(FlightMode.HOLD)
+            self._traj = LineTrajectory(est[POS])
+            self._yaw = YawTrajectory(float(est[YAW]))
+        height = self.ground_d_m - float(est[POS_D])
+        speed = float(np.linalg.norm(est[VEL]))
+        was_landed = self.landed
+        weight = self.model.mass_kg * self.model.gravity_mps2
+        below = not (thrust_n == thrust_n) or thrust_n < 0.9 * weight
+        self.land_detector.update(dt_s, height, speed, self.armed, below)
+        if was_landed and not self.landed:
+            self._has_flown = True
+        if not was_landed and self.landed:
+            self._landed_at_s = self._t_s
+            self._notice("Landing detected")
+        self._auto_disarm()
+        sp[:] = np.nan
+        if not self.armed:
+            sp[SP_KIND] = SetpointKind.OFF
+            return
+        if self.mode is FlightMode.OFFBOARD and self._direct is not None:
+            sp[: len(self._direct)] = self._direct
+            return
+        if self.landed and self.mode is not FlightMode.TAKEOFF:
+            sp[SP_KIND] = SetpointKind.IDLE
+            return
+        self._navigate(dt_s, height, sp)
+
+    def _auto_disarm(self) -> None:
+        if not (self.armed and self.landed) or self.mode is FlightMode.TAKEOFF:
+            return
+        p = self.params
+        if self._has_flown:
+            limit, since, why = p["COM_DISARM_LAND"], self._landed_at_s, "after landing"
+        else:
+            limit, since, why = p["COM_DISARM_PRFLT"], self._armed_at_s, "no takeoff"
+        if limit >= 0.0 and self._t_s - since >= limit:
+            self._disarm(f"Auto-disarmed ({why})")
+
+    def _navigate(self, dt_s: float, height_m: float, sp: np.ndarray) -> None:
+        traj, yaw = self._traj, self._yaw
+        if traj is None or yaw is None:
+            self._enter_hold()
+            traj, yaw = self._traj, self._yaw
+        assert traj is not None and yaw is not None
+        lim = self._limits(getattr(self, "_speed_xy", None))
+        traj.update(dt_s, lim)
+        yaw.update(dt_s, math.radians(self.params["MPC_YAWRAUTO_MAX"]))
+        sp[SP_KIND] = SetpointKind.TRAJECTORY
+        sp[SP_POS] = traj.pos_ned_m
+        sp[SP_VEL] = traj.vel_ned_mps
+        sp[SP_ACC] = traj.acc_ned_mps2
+        sp[SP_YAW] = yaw.yaw_rad
+        sp[SP_YAWRATE] = yaw.rate_radps
+        descending = self.mode is FlightMode.LAND or (
+            self.mode is FlightMode.RTL and self._rtl_phase is _RtlPhase.LAND)
+        if descending:
+            sp[SP_POS.start + 2] = np.nan
+            sp[SP_VEL.start + 2] = self._descent_speed(height_m)
+            sp[SP_ACC.start + 2] = np.nan
+        if self.mode is FlightMode.TAKEOFF and traj.arrived and self._est is not None and \
+                abs(float(self._est[POS_D]) - traj.target_ned_m[2]) < ARRIVED_RADIUS_M:
+            self._notice("Takeoff complete")
+            self._set_mode(FlightMode.HOLD)
+        elif self.mode is FlightMode.RTL and traj.arrived:
+            if self._rtl_phase is _RtlPhase.CLIMB:
+                self._rtl_phase = _RtlPhase.RETURN
+                traj.set_target(np.array([self.home_ned_m[0], self.home_ned_m[1],
+                                          self._rtl_alt_d_m]))
+            elif self._rtl_phase is _RtlPhase.RETURN:
+                self._rtl_phase = _RtlPhase.LAND
+                self._notice("Return: landing at home")

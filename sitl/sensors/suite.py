@@ -1,0 +1,121 @@
+"""The sensors of N vehicles, sampled from the true state at their own rates.
+
+Every sensor has its own random generator spawned from the scenario seed, so adding or
+re-rating one sensor never changes another's noise.  Values are held between samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from sitl.config.schema import HomeConfig, SensorNoiseConfig
+from sitl.physics.state import POS, QUAT, VEL, OMEGA
+from sitl.sensors.geo import ned_to_geodetic
+
+# Earth's field at PX4's default SITL home (Zurich), gauss, NED
+MAG_FIELD_NED_GAUSS = np.array([0.2147, 0.0141, 0.4282])
+SEA_LEVEL_PA = 101325.0
+
+
+@dataclass(frozen=True)
+class SensorRates:
+    """Sample periods in microseconds (PX4 SITL: IMU at the control rate, GPS 8 Hz, baro 20 Hz,
+    mag 50 Hz)."""
+
+    gps_us: int = 125_000
+    baro_us: int = 50_000
+    mag_us: int = 20_000
+
+
+@njit(cache=True)
+def body_from_ned(q: np.ndarray, v_ned: np.ndarray) -> np.ndarray:
+    """R^T v for rows of quaternions q (N, 4) and vectors v (N, 3) (or one v (3,) for all)."""
+    n = q.shape[0]
+    out = np.empty((n, 3))
+    one = v_ned.ndim == 1
+    for i in range(n):
+        w, x, y, z = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+        if one:
+            a, b, c = v_ned[0], v_ned[1], v_ned[2]
+        else:
+            a, b, c = v_ned[i, 0], v_ned[i, 1], v_ned[i, 2]
+        out[i, 0] = (1 - 2 * (y * y + z * z)) * a + 2 * (x * y + w * z) * b + 2 * (x * z - w * y) * c
+        out[i, 1] = 2 * (x * y - w * z) * a + (1 - 2 * (x * x + z * z)) * b + 2 * (y * z + w * x) * c
+        out[i, 2] = 2 * (x * z + w * y) * a + 2 * (y * z - w * x) * b + (1 - 2 * (x * x + y * y)) * c
+    return out
+
+
+def pressure_pa(alt_amsl_m: np.ndarray) -> np.ndarray:
+    """ISA pressure at an altitude."""
+    return SEA_LEVEL_PA * (1.0 - 2.25577e-5 * alt_amsl_m) ** 5.25588
+
+
+class SensorSuite:
+    """IMU, barometer, magnetometer and GPS of N vehicles (arrays with one row per vehicle)."""
+
+    def __init__(self, n: int, noise: SensorNoiseConfig, home: HomeConfig, seed: int,
+                 rates: SensorRates = SensorRates()) -> None:
+        self.n = n
+        self.noise = noise
+        self.home = home
+        self.rates = rates
+        streams = np.random.SeedSequence(seed).spawn(5)
+        self._rng_imu, self._rng_baro, self._rng_mag, self._rng_gps, bias = (
+            np.random.default_rng(s) for s in streams)
+        on = noise.noise
+        self.gyro_bias_frd_radps = bias.normal(0.0, noise.gyro_bias, (n, 3)) if on else np.zeros((n, 3))
+        self.gyro_frd_radps = np.zeros((n, 3))
+        self.accel_frd_mps2 = np.zeros((n, 3))
+        self.baro_alt_m = np.full(n, home.altitude)
+        self.baro_pressure_pa = pressure_pa(self.baro_alt_m)
+        self.mag_frd_gauss = np.tile(MAG_FIELD_NED_GAUSS, (n, 1))
+        self.gps_lat_deg = np.full(n, home.latitude)
+        self.gps_lon_deg = np.full(n, home.longitude)
+        self.gps_alt_m = np.full(n, home.altitude)
+        self.gps_vel_ned_mps = np.zeros((n, 3))
+        self.gps_fix_type = np.full(n, 3, dtype=np.int64)
+        self.gps_satellites = np.full(n, 12, dtype=np.int64)
+        self.gps_eph_m = np.full(n, 0.8)
+        self._next_gps_us = 0
+        self._next_baro_us = 0
+        self._next_mag_us = 0
+
+    def sample(self, t_us: int, truth: np.ndarray, accel_ned_mps2: np.ndarray,
+               gravity_mps2: np.ndarray) -> None:
+        """Sample every sensor that is due at t_us from the true state and acceleration."""
+        nz = self.noise
+        on = nz.noise
+        q = truth[:, QUAT]
+        self.gyro_frd_radps[:] = truth[:, OMEGA] + self.gyro_bias_frd_radps
+        specific_ned = accel_ned_mps2.copy()
+        specific_ned[:, 2] -= gravity_mps2
+        self.accel_frd_mps2[:] = body_from_ned(q, specific_ned)
+        if on:
+            draws = self._rng_imu.standard_normal((self.n, 6))
+            self.gyro_frd_radps += nz.gyro_noise * draws[:, :3]
+            self.accel_frd_mps2 += nz.accel_noise * draws[:, 3:]
+        if t_us >= self._next_baro_us:
+            self._next_baro_us = t_us + self.rates.baro_us
+            alt = self.home.altitude - truth[:, POS][:, 2]
+            if on:
+                alt = alt + self._rng_baro.normal(0.0, nz.baro_noise, self.n)
+            self.baro_alt_m[:] = alt
+            self.baro_pressure_pa[:] = pressure_pa(alt)
+        if t_us >= self._next_mag_us:
+            self._next_mag_us = t_us + self.rates.mag_us
+            self.mag_frd_gauss[:] = body_from_ned(q, MAG_FIELD_NED_GAUSS)
+            if on:
+                self.mag_frd_gauss += self._rng_mag.normal(0.0, nz.mag_noise, (self.n, 3))
+        if t_us >= self._next_gps_us:
+            self._next_gps_us = t_us + self.rates.gps_us
+            pos = truth[:, POS]
+            err = self._rng_gps.normal(0.0, nz.gps_noise, (self.n, 3)) if on else np.zeros((self.n, 3))
+            h = self.home
+            for i in range(self.n):
+                n_m, e_m, d_m = pos[i] + err[i]
+                self.gps_lat_deg[i], self.gps_lon_deg[i], self.gps_alt_m[i] = ned_to_geodetic(
+                    n_m, e_m, d_m, h.latitude, h.longitude, h.altitude)
+            self.gps_vel_ned_mps[:] = truth[:, VEL]

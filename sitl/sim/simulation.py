@@ -1,0 +1,141 @@
+"""The Simulation: owns the clock (integer microseconds) and runs the rate groups of N vehicles.
+
+Per control tick (every ``ctrl_div`` physics steps):
+    sensors.sample -> estimator.update -> autopilot.update (each vehicle) -> control.update (all)
+    -> physics.step x ctrl_div
+Everything is driven by sim time, so a free-run is bit-for-bit repeatable for a given seed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from sitl.autopilot import control
+from sitl.autopilot.autopilot import Autopilot
+from sitl.autopilot.estimator import TruthEstimator
+from sitl.autopilot.gains import GAIN_PARAMS, gains_row
+from sitl.autopilot.parameters import Parameters
+from sitl.autopilot.setpoint import C_DIM, O_DIM, O_THRUST_N, empty_setpoints
+from sitl.config.schema import HomeConfig, SensorNoiseConfig
+from sitl.physics.bodies import Integrator, RigidBodies
+from sitl.physics.model import VehicleModel
+from sitl.physics.state import P_GRAVITY, STATE_DIM, VEL
+from sitl.sensors.suite import SensorSuite
+
+# A callback run once per physics step (for per-step logs); it receives the simulation.
+StepHook = Callable[["Simulation"], None]
+
+
+@dataclass(frozen=True)
+class InitialState:
+    pos_ned_m: Sequence[float] = (0.0, 0.0, 0.0)
+    vel_ned_mps: Sequence[float] = (0.0, 0.0, 0.0)
+    euler_rad: Sequence[float] = (0.0, 0.0, 0.0)
+    omega_frd_radps: Sequence[float] = (0.0, 0.0, 0.0)
+    armed_in_air: bool = False
+
+
+class Simulation:
+    """N vehicles, their sensors, estimators, autopilots and controllers, on one clock."""
+
+    def __init__(self, models: Sequence[VehicleModel], params: Sequence[Parameters],
+                 initial: Sequence[InitialState], *, integrator: Integrator = Integrator.RK4,
+                 physics_dt_us: int = 1000, control_div: int = 4, ground: bool = True,
+                 noise: SensorNoiseConfig = SensorNoiseConfig(), home: HomeConfig = HomeConfig(),
+                 seed: int = 0) -> None:
+        n = len(models)
+        if not (len(params) == len(initial) == n):
+            raise ValueError("models, params and initial states must have the same length")
+        if physics_dt_us <= 0 or control_div < 1:
+            raise ValueError("physics_dt_us must be > 0 and control_div >= 1")
+        self.n = n
+        self.t_us = 0
+        self.physics_dt_us = physics_dt_us
+        self.control_div = control_div
+        self.bodies = RigidBodies(models, integrator)
+        self.models = tuple(models)
+        self.params = list(params)
+        for i, ini in enumerate(initial):
+            self.bodies.set_state(i, ini.pos_ned_m, ini.vel_ned_mps, ini.euler_rad,
+                                  ini.omega_frd_radps)
+        ground_d = np.array([max(0.0, float(ini.pos_ned_m[2])) for ini in initial])
+        if ground:
+            self.bodies.ground_d_m[:] = ground_d
+        self.sensors = SensorSuite(n, noise, home, seed)
+        self.estimator = TruthEstimator(n, noise, seed, STATE_DIM)
+        self.autopilots = [Autopilot(params[i], models[i], float(ground_d[i]),
+                                     home_ned_m=(initial[i].pos_ned_m[0],
+                                                 initial[i].pos_ned_m[1], ground_d[i]))
+                           for i in range(n)]
+        for ap, ini in zip(self.autopilots, initial):
+            if ini.armed_in_air:
+                ap.start_in_air()
+        r = self.bodies.rotor_speed_radps.shape[1]
+        self.setpoints = empty_setpoints(n)
+        self.gains = np.stack([gains_row(p) for p in params])
+        self.mix = np.zeros((n, r, 4))
+        for i, m in enumerate(models):
+            self.mix[i, : m.n_rotors] = m.mix
+        self.n_rotors = np.array([m.n_rotors for m in models], dtype=np.int64)
+        self.speed_min = np.array([m.idle_speed_radps for m in models])
+        self.speed_max = np.array([m.max_speed_radps for m in models])
+        self.thrust_max = np.array([m.max_thrust_n for m in models])
+        self.ctrl_mem = np.zeros((n, C_DIM))
+        self.ctrl_out = np.full((n, O_DIM), np.nan)
+        for i, p in enumerate(params):
+            p.subscribe(self._param_listener(i))
+        self._prev_vel = self.bodies.state[:, VEL].copy()
+        self._accel_ned = np.zeros((n, 3))
+
+    def _param_listener(self, i: int) -> Callable[[str, float], None]:
+        def on_change(name: str, _value: float) -> None:
+            if name in GAIN_PARAMS:
+                self.gains[i] = gains_row(self.params[i])
+        return on_change
+
+    @property
+    def t_s(self) -> float:
+        return self.t_us * 1e-6
+
+    @property
+    def control_dt_us(self) -> int:
+        return self.physics_dt_us * self.control_div
+
+    @property
+    def truth(self) -> np.ndarray:
+        """The true state (N, STATE_DIM); read-only by convention."""
+        return self.bodies.state
+
+    def control_tick(self, step_hook: StepHook | None = None) -> None:
+        """Run one control period: sense, estimate, decide, control, then the physics steps."""
+        dt_ctrl_s = self.control_dt_us * 1e-6
+        truth = self.bodies.state
+        self.sensors.sample(self.t_us, truth, self._accel_ned, self.bodies.params[:, P_GRAVITY])
+        self.estimator.update(self.t_us, dt_ctrl_s, truth, self.sensors)
+        est = self.estimator.estimate
+        for i, ap in enumerate(self.autopilots):
+            ap.update(self.t_us, dt_ctrl_s, est[i], float(self.ctrl_out[i, O_THRUST_N]),
+                      self.setpoints[i])
+        control.update(est, self.setpoints, self.gains, self.bodies.params, self.mix,
+                       self.n_rotors, self.speed_min, self.speed_max, self.thrust_max,
+                       self.ctrl_mem, dt_ctrl_s, self.bodies.rotor_speed_radps, self.ctrl_out)
+        dt_s = self.physics_dt_us * 1e-6
+        if step_hook is None:
+            self.bodies.step(dt_s, self.control_div)
+            self.t_us += self.control_dt_us
+        else:
+            for _ in range(self.control_div):
+                self.bodies.step(dt_s, 1)
+                self.t_us += self.physics_dt_us
+                step_hook(self)
+        vel = self.bodies.state[:, VEL]
+        self._accel_ned[:] = (vel - self._prev_vel) / dt_ctrl_s
+        self._prev_vel[:] = vel
+
+    def run_until(self, t_us: int, step_hook: StepHook | None = None) -> None:
+        """Advance whole control periods until sim time reaches t_us."""
+        while self.t_us < t_us:
+            self.control_tick(step_hook)
