@@ -35,7 +35,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario)
     integrator = Integrator(args.integrator) if args.integrator else None
-    columns, rows = simulate_scenario(scenario, integrator)
+    columns, rows, events = simulate_scenario(scenario, integrator)
+    for t_s, text in events:
+        print(f"[{t_s:8.3f} s] {text}")
     if args.out:
         write_csv(args.out, columns, rows)
         print(f"wrote {len(rows)} rows to {args.out}")
@@ -48,7 +50,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         final = rows[-1]
         print(f"{scenario.path.name}: final state after {final[0]:g} s "
               f"({scenario.vehicle.name}, {integrator.value if integrator else scenario.config.run.integrator})")
-        for name, value in zip(columns, final):
+        for name, value in zip(columns[:13], final):
             print(f"  {name:>8} = {value: .9f}")
     return 0
 

@@ -251,7 +251,6 @@ class Autopilot:
         self._est = est
         if self._pending_air_start:
             self._pending_air_start = False
-            self._set_mode(FlightMode.HOLD)
             self._traj = LineTrajectory(est[POS])
             self._yaw = YawTrajectory(float(est[YAW]))
         height = self.ground_d_m - float(est[POS_D])

@@ -229,7 +229,11 @@ def update(est: np.ndarray, sp: np.ndarray, gains: np.ndarray, params: np.ndarra
                     continue
                 if j == 2 and ((sat_hi and err[2] < 0.0) or (sat_lo and err[2] > 0.0)):
                     continue
-                c[_C_VI + j] += g[_G_VI + j] * err[j] * dt_s
+                # integrate less for large errors (steps), so a step does not wind it up
+                f = 1.0 - err[j] * err[j]
+                if f <= 0.0:
+                    continue
+                c[_C_VI + j] += f * g[_G_VI + j] * err[j] * dt_s
                 lim = grav if j == 2 else grav * math.tan(g[G_TILT_MAX])
                 c[_C_VI + j] = min(lim, max(-lim, c[_C_VI + j]))
             for j in range(3):

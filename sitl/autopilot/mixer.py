@@ -29,6 +29,23 @@ def _thrust_shift(s, b0, n, lo, hi):
 
 
 @njit(cache=True)
+def _yaw_fraction(s, sy, n, lo, hi):
+    """Largest alpha in [0, 1] with s + alpha sy inside [lo, hi] for every rotor, or -1."""
+    a_lo = 0.0
+    a_hi = 1.0
+    for k in range(n):
+        if sy[k] > 0.0:
+            a_lo = max(a_lo, (lo - s[k]) / sy[k])
+            a_hi = min(a_hi, (hi - s[k]) / sy[k])
+        elif sy[k] < 0.0:
+            a_lo = max(a_lo, (hi - s[k]) / sy[k])
+            a_hi = min(a_hi, (lo - s[k]) / sy[k])
+        elif s[k] < lo or s[k] > hi:
+            return -1.0
+    return a_hi if a_lo <= a_hi else -1.0
+
+
+@njit(cache=True)
 def mix(mix_m: np.ndarray, n: int, thrust_n: float, tx: float, ty: float, tz: float,
         speed_min: float, speed_max: float, out_speed: np.ndarray) -> tuple:
     """Rotor speeds (out_speed[:n], rad/s) for a wrench demand; returns (sat_rp, sat_yaw).
@@ -41,49 +58,45 @@ def mix(mix_m: np.ndarray, n: int, thrust_n: float, tx: float, ty: float, tz: fl
     rp = np.empty(n)
     b0 = np.empty(n)
     sy = np.empty(n)
+    trial = np.empty(n)
     for k in range(n):
         b0[k] = mix_m[k, 0]
         s[k] = mix_m[k, 0] * thrust_n
         rp[k] = mix_m[k, 1] * tx + mix_m[k, 2] * ty
         sy[k] = mix_m[k, 3] * tz
-    sat_rp = False
-    trial = np.empty(n)
-    for k in range(n):
         trial[k] = s[k] + rp[k]
-    k_lo, k_hi = _thrust_shift(trial, b0, n, lo, hi)
-    if k_lo > k_hi:
-        # roll/pitch alone do not fit: largest feasible fraction of them, by bisection
+    sat_rp = False
+    # thrust and roll/pitch exactly, with as much yaw as fits (all of it when feasible)
+    alpha = _yaw_fraction(trial, sy, n, lo, hi)
+    if alpha < 0.0:
+        # they do not fit: shift thrust as little as possible, and if even that is not
+        # enough, keep the largest feasible fraction of roll/pitch (bisection)
         sat_rp = True
-        a, b = 0.0, 1.0
-        for _ in range(30):
-            lam = 0.5 * (a + b)
+        k_lo, k_hi = _thrust_shift(trial, b0, n, lo, hi)
+        lam = 1.0
+        if k_lo > k_hi:
+            a, b = 0.0, 1.0
+            for _ in range(30):
+                mid = 0.5 * (a + b)
+                for k in range(n):
+                    trial[k] = s[k] + mid * rp[k]
+                k_lo, k_hi = _thrust_shift(trial, b0, n, lo, hi)
+                if k_lo <= k_hi:
+                    a = mid
+                else:
+                    b = mid
+            lam = a
             for k in range(n):
                 trial[k] = s[k] + lam * rp[k]
             k_lo, k_hi = _thrust_shift(trial, b0, n, lo, hi)
-            if k_lo <= k_hi:
-                a = lam
-            else:
-                b = lam
+            if k_lo > k_hi:  # cannot happen when lo <= hi; stay safe
+                k_lo = k_hi = 0.0
+        shift = min(max(0.0, k_lo), k_hi)
         for k in range(n):
-            trial[k] = s[k] + a * rp[k]
-        k_lo, k_hi = _thrust_shift(trial, b0, n, lo, hi)
-        if k_lo > k_hi:  # not even pure thrust fits (cannot happen when lo <= hi)
-            k_lo = k_hi = 0.0
-    shift = min(max(0.0, k_lo), k_hi)
-    if shift != 0.0:
-        sat_rp = True
-    for k in range(n):
-        s[k] = trial[k] + shift * b0[k]
-    # yaw last: the largest fraction that stays within the limits
-    alpha = 1.0
-    for k in range(n):
-        if sy[k] > 0.0:
-            alpha = min(alpha, (hi - s[k]) / sy[k])
-        elif sy[k] < 0.0:
-            alpha = min(alpha, (lo - s[k]) / sy[k])
-    alpha = max(0.0, alpha)
+            trial[k] += shift * b0[k]
+        alpha = max(0.0, _yaw_fraction(trial, sy, n, lo, hi))
     sat_yaw = alpha < 1.0
     for k in range(n):
-        v = min(hi, max(lo, s[k] + alpha * sy[k]))
+        v = min(hi, max(lo, trial[k] + alpha * sy[k]))
         out_speed[k] = math.sqrt(v)
     return sat_rp, sat_yaw

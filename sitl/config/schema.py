@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
 from sitl.physics.layout import LayoutPreset
 
@@ -13,6 +14,17 @@ NonNegFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Vec3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]
 Vec4 = Annotated[list[Finite], Field(min_length=4, max_length=4)]
+
+
+def _not_inf(v: float) -> float:
+    if math.isinf(v):
+        raise ValueError("must be a number or nan (not controlled), not infinite")
+    return v
+
+
+# setpoint vectors: nan marks a component as "not controlled" (PX4's trajectory_setpoint)
+FiniteOrNan = Annotated[float, Field(allow_inf_nan=True), AfterValidator(_not_inf)]
+Vec3OrNan = Annotated[list[FiniteOrNan], Field(min_length=3, max_length=3)]
 
 
 class _Strict(BaseModel):
@@ -129,9 +141,9 @@ SetpointKind = Literal[
 class SetpointConfig(_Strict):
     t: NonNegFloat
     kind: SetpointKind
-    position: Vec3 | None = None          # m NED
-    velocity: Vec3 | None = None          # m/s NED
-    acceleration: Vec3 | None = None      # m/s^2 NED
+    position: Vec3OrNan | None = None     # m NED (nan: not controlled)
+    velocity: Vec3OrNan | None = None     # m/s NED
+    acceleration: Vec3OrNan | None = None  # m/s^2 NED
     euler: Vec3 | None = None             # rad (attitude)
     rates: Vec3 | None = None             # rad/s FRD
     thrust: Annotated[float, Field(ge=0.0, le=1.0)] | None = None  # collective, 0..1

@@ -9,12 +9,12 @@ from sitl.physics.bodies import Integrator
 from sitl.sim.openloop import CSV_COLUMNS, run_open_loop
 
 
-def simulate_scenario(scenario: Scenario,
-                      integrator: Integrator | None = None) -> tuple[list[str], np.ndarray]:
-    """Run a scenario without any network: (CSV columns, rows)."""
+def simulate_scenario(scenario: Scenario, integrator: Integrator | None = None
+                      ) -> tuple[list[str], np.ndarray, list[tuple[float, str]]]:
+    """Run a scenario without any network: (CSV columns, rows, autopilot notices (t_s, text))."""
     if scenario.config.input is not None:
-        return list(CSV_COLUMNS), run_open_loop(scenario, integrator)
+        return list(CSV_COLUMNS), run_open_loop(scenario, integrator), []
     from sitl.sim.closedloop import run_closed_loop
 
     result = run_closed_loop(scenario, integrator)
-    return result.columns, result.rows
+    return result.columns, result.rows, result.events

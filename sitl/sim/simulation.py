@@ -24,6 +24,7 @@ from sitl.physics.bodies import Integrator, RigidBodies
 from sitl.physics.model import VehicleModel
 from sitl.physics.state import P_GRAVITY, STATE_DIM, VEL
 from sitl.sensors.suite import SensorSuite
+from sitl.sim.clock import Pacer
 
 # A callback run once per physics step (for per-step logs); it receives the simulation.
 StepHook = Callable[["Simulation"], None]
@@ -135,7 +136,10 @@ class Simulation:
         self._accel_ned[:] = (vel - self._prev_vel) / dt_ctrl_s
         self._prev_vel[:] = vel
 
-    def run_until(self, t_us: int, step_hook: StepHook | None = None) -> None:
-        """Advance whole control periods until sim time reaches t_us."""
+    def run_until(self, t_us: int, step_hook: StepHook | None = None,
+                  pacer: Pacer | None = None) -> None:
+        """Advance whole control periods until sim time reaches t_us (paced if a pacer is given)."""
         while self.t_us < t_us:
             self.control_tick(step_hook)
+            if pacer is not None:
+                pacer.wait(self.t_us)

@@ -1,0 +1,57 @@
+"""Closed-loop free-run speed of one vehicle: physics 1 kHz (rk4 and document) + control 250 Hz
++ sensors, as the ratio of simulated time to wall time.  Run by `make bench`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+from sitl.autopilot.parameters import Parameters
+from sitl.config.loader import load_vehicle
+from sitl.config.schema import SensorNoiseConfig
+from sitl.physics.bodies import Integrator
+from sitl.physics.model import build_vehicle_model
+from sitl.sim.simulation import InitialState, Simulation
+
+ROOT = Path(__file__).resolve().parents[2]
+SIM_S = 60.0
+
+
+def ratio(integrator: Integrator, noise: bool) -> float:
+    model = build_vehicle_model(load_vehicle(ROOT / "configs" / "vehicles" / "seed_x.toml"))
+    sim = Simulation([model], [Parameters()], [InitialState()], integrator=integrator,
+                     noise=SensorNoiseConfig(noise=noise), seed=1)
+    ap = sim.autopilots[0]
+    ap.arm()
+    sim.run_until(100_000)  # also compiles / loads the kernels before timing
+    ap.takeoff(10.0)
+    t0_us = sim.t_us
+    start = time.perf_counter()
+    sim.run_until(t0_us + 8_000_000)
+    ap.goto((20.0, 10.0, -10.0))
+    sim.run_until(t0_us + int(SIM_S * 1e6))
+    wall = time.perf_counter() - start
+    return (sim.t_us - t0_us) * 1e-6 / wall
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--json", default="bench_closed_loop.json")
+    args = ap.parse_args()
+    results = {"machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
+               "python": platform.python_version()}
+    for integ in (Integrator.RK4, Integrator.DOCUMENT):
+        for noise in (False, True):
+            best = max(ratio(integ, noise) for _ in range(3))
+            key = f"closed_loop_{integ.value}_{'noise' if noise else 'clean'}_x_realtime"
+            results[key] = round(best, 1)
+            print(f"closed loop, 1 vehicle, {integ.value}, sensor noise {'on ' if noise else 'off'}:"
+                  f" {best:7.1f} x real time (target >= 100)")
+    Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

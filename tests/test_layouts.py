@@ -1,0 +1,103 @@
+"""Rotor layouts: each preset reproduces its document's formulas; the allocation round-trips."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from reference_model import CM, CT, D, LAYOUTS, gyro_speed_doc000
+from sitl.physics.kernels import rotor_wrench
+from sitl.physics.layout import (
+    CCW, CW, LayoutPreset, Rotor, allocation_matrix, gyro_coefficients, mixing_matrix,
+    preset_rotors,
+)
+from sitl_helpers import model
+
+STEMS = list(LAYOUTS)
+speeds4 = st.lists(st.floats(0.0, 1200.0, allow_nan=False), min_size=4, max_size=4)
+
+
+def _check_wrench(stem: str, speeds: list[float]) -> None:
+    m = model(stem)
+    o = np.asarray(speeds)
+    expected = np.array(LAYOUTS[stem][0](o))
+    s2 = float(np.sum(o ** 2))
+    # relative to the size of each term (a torque may cancel to zero)
+    scale = np.array([CT * s2, D * CT * s2, D * CT * s2, CM * s2]) + 1e-300
+    by_matrix = m.alloc @ o ** 2
+    by_kernel = np.array(rotor_wrench(m.alloc, m.gyro, o)[:4])
+    assert np.all(np.abs(by_matrix - expected) <= 1e-12 * scale), (by_matrix, expected)
+    assert np.all(np.abs(by_kernel - expected) <= 1e-12 * scale), (by_kernel, expected)
+
+
+@pytest.mark.parametrize("stem", STEMS)
+@settings(max_examples=200, deadline=None, database=None)
+@given(speeds=speeds4)
+def test_layout_torques_match_the_documents(stem, speeds):
+    _check_wrench(stem, speeds)
+
+
+@pytest.mark.parametrize("stem", ["seed_x", "seed_plus"])
+@settings(max_examples=100, deadline=None, database=None)
+@given(speeds=speeds4)
+def test_gyroscopic_speed_is_document_000s(stem, speeds):
+    m = model(stem)
+    o = np.asarray(speeds)
+    om = rotor_wrench(m.alloc, m.gyro, o)[4]
+    assert abs(om - gyro_speed_doc000(o)) <= 1e-12 * (1.0 + np.abs(o).sum())
+
+
+@pytest.mark.parametrize("stem,rotor,signs", [
+    # one rotor faster than the rest: the sign of (tau_x, tau_y, tau_z) it adds (FRD: +tau_x
+    # rolls right, +tau_y pitches nose up, +tau_z yaws right / clockwise seen from above)
+    ("seed_x", 0, (+1, +1, +1)),       # 1 front-left, CCW
+    ("seed_x", 1, (-1, +1, -1)),       # 2 front-right, CW
+    ("seed_x", 2, (-1, -1, +1)),       # 3 rear-right, CCW
+    ("seed_x", 3, (+1, -1, -1)),       # 4 rear-left, CW
+    ("seed_plus", 0, (0, +1, +1)),     # 1 front
+    ("seed_plus", 1, (-1, 0, -1)),     # 2 right
+    ("seed_plus", 2, (0, -1, +1)),     # 3 rear
+    ("seed_plus", 3, (+1, 0, -1)),     # 4 left
+    ("seed_plus_doc002", 0, (0, +1, -1)),    # 1 front, CW
+    ("seed_plus_doc002", 1, (+1, 0, +1)),    # 2 left, CCW
+    ("seed_plus_doc002", 2, (0, -1, -1)),    # 3 rear, CW
+    ("seed_plus_doc002", 3, (-1, 0, +1)),    # 4 right, CCW
+])
+def test_single_rotor_torque_signs(stem, rotor, signs):
+    m = model(stem)
+    o = np.full(4, 500.0)
+    o[rotor] = 600.0
+    tau = m.alloc[1:] @ o ** 2
+    tol = 1e-12 * CT * np.sum(o ** 2)
+    for value, sign in zip(tau, signs):
+        assert (abs(value) <= tol) if sign == 0 else (np.sign(value) == sign and abs(value) > tol)
+
+
+@pytest.mark.parametrize("preset", list(LayoutPreset))
+def test_allocation_round_trips(preset):
+    a = allocation_matrix(preset_rotors(preset, D), CT, CM)
+    np.testing.assert_allclose(a @ mixing_matrix(a), np.eye(4), rtol=0, atol=1e-12)
+    # square and invertible: the mix is the exact inverse, on both sides
+    np.testing.assert_allclose(mixing_matrix(a) @ a, np.eye(4), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("stem", STEMS)
+@settings(max_examples=100, deadline=None, database=None)
+@given(speeds=speeds4)
+def test_mixer_recovers_rotor_speeds_from_their_wrench(stem, speeds):
+    m = model(stem)
+    s2 = np.asarray(speeds) ** 2
+    np.testing.assert_allclose(m.mix @ (m.alloc @ s2), s2, rtol=0,
+                               atol=1e-9 * (1.0 + s2.max()))
+
+
+def test_hexacopter_allocation_round_trips():
+    """A custom layout with more rotors than wrench axes: A pinv(A) is still the identity."""
+    angles = np.radians(np.arange(6) * 60.0 + 30.0)
+    rotors = tuple(Rotor(0.3 * np.cos(a), 0.3 * np.sin(a), CCW if k % 2 == 0 else CW)
+                   for k, a in enumerate(angles))
+    a = allocation_matrix(rotors, CT, CM)
+    np.testing.assert_allclose(a @ mixing_matrix(a), np.eye(4), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(gyro_coefficients(rotors), [-1, 1, -1, 1, -1, 1])
