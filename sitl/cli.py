@@ -24,7 +24,19 @@ def _build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--plot", metavar="FILE.png", help="draw the run into one PNG")
     sim.add_argument("--integrator", choices=("document", "rk4"),
                      help="override the scenario's [run] integrator")
+    sim.add_argument("--speed-factor", type=_positive_float, metavar="X",
+                     help="closed loop: run paced at X times real time instead of free run")
     return parser
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not value > 0.0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -35,7 +47,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario)
     integrator = Integrator(args.integrator) if args.integrator else None
-    columns, rows, events = simulate_scenario(scenario, integrator)
+    pacer = None
+    if args.speed_factor is not None:
+        from sitl.sim.clock import ClockKind, Pacer
+
+        pacer = Pacer(ClockKind.REAL_TIME, args.speed_factor)
+    columns, rows, events = simulate_scenario(scenario, integrator, pacer)
     for t_s, text in events:
         print(f"[{t_s:8.3f} s] {text}")
     if args.out:

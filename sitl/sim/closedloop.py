@@ -15,6 +15,7 @@ from sitl.physics.bodies import Integrator
 from sitl.physics.rotation import euler_to_quat, quat_to_euler
 from sitl.sensors.suite import body_from_ned
 from sitl.sim.build import build_simulation
+from sitl.sim.clock import Pacer
 from sitl.sim.openloop import CSV_COLUMNS, state_row
 from sitl.sim.simulation import Simulation
 
@@ -83,8 +84,11 @@ def apply_disturbances(sim: Simulation, scenario: Scenario) -> None:
     sim.bodies.ext_moment_frd_nm[0] = moment
 
 
-def run_closed_loop(scenario: Scenario, integrator: Integrator | None = None) -> ClosedLoopResult:
-    """Fly the scenario's setpoint timeline; one CSV row per physics step, t = 0 included."""
+def run_closed_loop(scenario: Scenario, integrator: Integrator | None = None,
+                    pacer: Pacer | None = None) -> ClosedLoopResult:
+    """Fly the scenario's setpoint timeline; one CSV row per physics step, t = 0 included.
+
+    Free run unless a pacer is given (real time with a speed factor)."""
     sim = build_simulation(scenario, integrator)
     cfg = scenario.config
     n_rot = sim.models[0].n_rotors
@@ -128,6 +132,8 @@ def run_closed_loop(scenario: Scenario, integrator: Integrator | None = None) ->
             nxt += 1
         apply_disturbances(sim, scenario)
         sim.control_tick(hook)
+        if pacer is not None:
+            pacer.wait(sim.t_us)
         for text in ap.events:
             events.append((sim.t_s, text))
         ap.events.clear()

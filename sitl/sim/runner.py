@@ -6,15 +6,18 @@ import numpy as np
 
 from sitl.config.loader import Scenario
 from sitl.physics.bodies import Integrator
+from sitl.sim.clock import Pacer
 from sitl.sim.openloop import CSV_COLUMNS, run_open_loop
 
 
-def simulate_scenario(scenario: Scenario, integrator: Integrator | None = None
-                      ) -> tuple[list[str], np.ndarray, list[tuple[float, str]]]:
-    """Run a scenario without any network: (CSV columns, rows, autopilot notices (t_s, text))."""
+def simulate_scenario(scenario: Scenario, integrator: Integrator | None = None,
+                      pacer: Pacer | None = None) -> tuple[list[str], np.ndarray, list[tuple[float, str]]]:
+    """Run a scenario without any network: (CSV columns, rows, autopilot notices (t_s, text)).
+
+    The open-loop case always runs free; a pacer paces the closed loop."""
     if scenario.config.input is not None:
         return list(CSV_COLUMNS), run_open_loop(scenario, integrator), []
     from sitl.sim.closedloop import run_closed_loop
 
-    result = run_closed_loop(scenario, integrator)
+    result = run_closed_loop(scenario, integrator, pacer)
     return result.columns, result.rows, result.events
