@@ -26,7 +26,57 @@ def _build_parser() -> argparse.ArgumentParser:
                      help="override the scenario's [run] integrator")
     sim.add_argument("--speed-factor", type=_positive_float, metavar="X",
                      help="closed loop: run paced at X times real time instead of free run")
+    run = sub.add_parser(
+        "run", help="fly one vehicle with PX4-style MAVLink links (MAVSDK, pymavlink, QGC)",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    run.add_argument("--config", metavar="SCENARIO.toml",
+                     help="scenario: vehicle, initial state, params, sensors (default: the seed "
+                     "X vehicle on the ground at home)")
+    run.add_argument("--instance", type=int, default=0, metavar="I",
+                     help="PX4 instance: system id I+1, ports 14580+I -> 14540+I, 18570+I -> 14550")
+    run.add_argument("--speed-factor", type=_positive_float, default=1.0, metavar="X",
+                     help="run at X times real time")
+    run.add_argument("--free-run", action="store_true", help="run as fast as the CPU allows")
+    run.add_argument("--home", type=_home, default="47.397742,8.545594,488.0",
+                     metavar="LAT,LON,ALT_AMSL", help="home position (PX4 SITL's default)")
+    run.add_argument("--log", metavar="DIR", help="write a .tlog of every message in and out")
+    run.add_argument("--link", action="append", default=[], metavar="URL",
+                     help="add a link: udpout:HOST:PORT, udpin:HOST:PORT or tcpin:HOST:PORT "
+                     "(e.g. tcpin:127.0.0.1:5760 for MAVProxy's tcp:127.0.0.1:5760)")
+    run.add_argument("--api-port-base", type=_port, default=14540, metavar="PORT",
+                     help="the API link sends to PORT+I (MAVSDK listens there)")
+    run.add_argument("--api-local-base", type=_port, default=14580, metavar="PORT",
+                     help="the API link is bound to PORT+I")
+    run.add_argument("--gcs-port", type=_port, default=14550, metavar="PORT",
+                     help="the GCS link sends to PORT (QGroundControl, MAVProxy, pymavlink)")
+    run.add_argument("--gcs-local-base", type=_port, default=18570, metavar="PORT",
+                     help="the GCS link is bound to PORT+I")
+    run.add_argument("--bind", default="127.0.0.1", metavar="HOST",
+                     help="address of the default links (another interface only when named)")
     return parser
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a port number: {text!r}") from None
+    if not 0 < value < 65536:
+        raise argparse.ArgumentTypeError(f"port must be 1..65535, got {value}")
+    return value
+
+
+def _home(text: str):
+    from sitl.config.schema import HomeConfig
+
+    parts = text.split(",")
+    try:
+        lat, lon, alt = (float(v) for v in parts)
+        return HomeConfig(latitude=lat, longitude=lon, altitude=alt)
+    except (ValueError, TypeError):
+        raise argparse.ArgumentTypeError(
+            f"--home needs LAT,LON,ALT_AMSL with -90<=LAT<=90, -180<=LON<=180, got {text!r}"
+        ) from None
 
 
 def _positive_float(text: str) -> float:
@@ -72,12 +122,55 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    import signal
+    from pathlib import Path
+
+    from sitl.config import load_scenario
+    from sitl.links.mavlink.endpoints import EndpointError, parse_endpoint
+    from sitl.sim.vehicle_runtime import LinkPorts, RunOptions, build_runtime
+
+    if args.instance < 0:
+        parser.error("--instance must be >= 0")
+    try:
+        links = tuple(parse_endpoint(text) for text in args.link)
+    except EndpointError as exc:
+        parser.error(str(exc))
+    scenario = load_scenario(args.config) if args.config else None
+    if scenario is not None and scenario.config.input is not None:
+        raise ConfigError(str(scenario.path), "input",
+                          "sitl run flies the autopilot; open-loop [input] scenarios are for "
+                          "sitl simulate")
+    options = RunOptions(
+        instance=args.instance, speed_factor=args.speed_factor, free_run=args.free_run,
+        home=args.home, extra_links=links, log_dir=Path(args.log) if args.log else None,
+        ports=LinkPorts(args.api_port_base, args.api_local_base, args.gcs_port,
+                        args.gcs_local_base, args.bind))
+    try:
+        runtime, lines = build_runtime(options, scenario)
+    except EndpointError as exc:
+        print(f"sitl: error: {exc}", file=sys.stderr)
+        return 2
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: runtime.stop())
+    for line in lines:
+        print(line, flush=True)
+    try:
+        runtime.run()
+    finally:
+        runtime.close()
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``sitl`` console script; returns the exit code."""
-    args = _build_parser().parse_args(argv)
+    parser = _build_parser()
+    args = parser.parse_args(argv)
     try:
         if args.command == "simulate":
             return _cmd_simulate(args)
+        if args.command == "run":
+            return _cmd_run(args, parser)
     except ConfigError as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)
         return 2

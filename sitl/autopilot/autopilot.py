@@ -13,7 +13,9 @@ from enum import Enum
 import numpy as np
 
 from sitl.autopilot.land_detector import LandDetector
-from sitl.autopilot.modes import CommandResult, FlightMode, LandedState, Refusal
+from sitl.autopilot.modes import (
+    CommandResult, FlightMode, LandedState, Notice, Refusal, Severity,
+)
 from sitl.autopilot.parameters import Parameters
 from sitl.autopilot.setpoint import (
     SP_ACC, SP_KIND, SP_POS, SP_Q, SP_RATES, SP_ROTORS, SP_THRUST, SP_VEL, SP_YAW, SP_YAWRATE,
@@ -44,7 +46,7 @@ class Autopilot:
         self.armed = False
         self.mode = FlightMode.HOLD
         self.land_detector = LandDetector(landed=True)
-        self.events: list[str] = []           # human-readable notices (STATUSTEXT later)
+        self.events: list[Notice] = []        # what the user is told (STATUSTEXT)
         self._t_s = 0.0
         self._est: np.ndarray | None = None
         self._traj: LineTrajectory | None = None
@@ -57,6 +59,8 @@ class Autopilot:
         self._has_flown = False
         self._pending_air_start = False
         self._thrust_below_weight = True
+        self._pending_takeoff_alt_m: float | None = None
+        self._speed_xy: float | None = None
 
     # ----------------------------------------------------------------- state the outside reads
     @property
@@ -74,8 +78,13 @@ class Autopilot:
             return LandedState.LANDING
         return LandedState.IN_AIR
 
-    def _notice(self, text: str) -> None:
-        self.events.append(text)
+    @property
+    def can_arm(self) -> bool:
+        """Would an arm command be accepted now (the pre-arm check)?"""
+        return not self.armed and self.landed
+
+    def _notice(self, text: str, severity: Severity = Severity.INFO) -> None:
+        self.events.append(Notice(severity, text))
 
     def _set_mode(self, mode: FlightMode) -> None:
         if mode is not self.mode:
@@ -83,19 +92,23 @@ class Autopilot:
             self._notice(f"Mode: {mode.value}")
 
     def _refuse(self, refusal: Refusal, reason: str) -> CommandResult:
-        self._notice(reason)
+        self._notice(reason, Severity.WARNING)
         return CommandResult.refuse(refusal, reason)
 
     # ----------------------------------------------------------------------------- commands
-    def arm(self) -> CommandResult:
+    def arm(self, force: bool = False) -> CommandResult:
         if self.armed:
             return CommandResult.ok()
-        if not self.landed:
+        if not self.landed and not force:
             return self._refuse(Refusal.TEMPORARILY_REJECTED, "Arming denied: not landed")
         self.armed = True
         self._armed_at_s = self._t_s
         self._has_flown = False
+        if self._est is not None:  # PX4 sets home where the vehicle arms
+            self.home_ned_m = np.array([self._est[POS][0], self._est[POS][1], self.ground_d_m])
         self._notice("Armed")
+        if self.mode is FlightMode.TAKEOFF:  # armed in Takeoff mode: go
+            self.takeoff(self._pending_takeoff_alt_m)
         return CommandResult.ok()
 
     def disarm(self, force: bool = False) -> CommandResult:
@@ -116,6 +129,7 @@ class Autopilot:
         """Climb to altitude_m above home (NaN/None: MIS_TAKEOFF_ALT), then hold."""
         if not self.armed:
             return self._refuse(Refusal.TEMPORARILY_REJECTED, "Takeoff denied: not armed")
+        self._speed_xy = None
         alt = self.params["MIS_TAKEOFF_ALT"] if altitude_m is None or math.isnan(altitude_m) \
             else float(altitude_m)
         if not math.isfinite(alt) or alt <= 0.0:
@@ -124,6 +138,58 @@ class Autopilot:
         target = np.array([pos[0], pos[1], self.home_ned_m[2] - alt])
         self._start_line(pos, vel if not self.landed else np.zeros(3), target)
         self._set_mode(FlightMode.TAKEOFF)
+        return CommandResult.ok()
+
+    def set_mode(self, mode: FlightMode) -> CommandResult:
+        """A ground station's mode switch (PX4's rules, as far as this vehicle has them)."""
+        if mode is self.mode and mode is not FlightMode.TAKEOFF:
+            return CommandResult.ok()
+        if mode is FlightMode.HOLD or mode is FlightMode.POSCTL:
+            res = self.hold()
+            self._set_mode(mode)
+            return res
+        if mode is FlightMode.TAKEOFF:
+            if not self.armed:  # PX4 takes off once armed in Takeoff mode
+                self._pending_takeoff_alt_m = None
+                self._set_mode(FlightMode.TAKEOFF)
+                return CommandResult.ok()
+            return self.takeoff(None)
+        if mode is FlightMode.LAND:
+            return self.land()
+        if mode is FlightMode.RTL:
+            return self.return_to_launch()
+        if mode is FlightMode.MISSION:
+            return self._refuse(Refusal.TEMPORARILY_REJECTED, "Mission denied: no valid mission")
+        if mode is FlightMode.OFFBOARD:
+            return self._refuse(Refusal.TEMPORARILY_REJECTED,
+                                "Offboard denied: no offboard setpoint stream")
+        return self._refuse(Refusal.UNSUPPORTED, f"Mode {mode.value} not supported")
+
+    def change_speed(self, speed_mps: float) -> CommandResult:
+        """Set the horizontal speed of autonomous moves (DO_CHANGE_SPEED)."""
+        if not (math.isfinite(speed_mps) and speed_mps > 0.0):
+            return self._refuse(Refusal.DENIED, f"Speed change denied: bad speed {speed_mps!r}")
+        self._speed_xy = min(speed_mps, self.params["MPC_XY_VEL_MAX"])
+        return CommandResult.ok()
+
+    def set_home(self, home_ned_m: Sequence[float] | None) -> CommandResult:
+        """Move home (None: to the current position)."""
+        if home_ned_m is None:
+            pos, _ = self._est_pos_vel()
+            home = np.array([pos[0], pos[1], self.ground_d_m])
+        else:
+            home = np.array(home_ned_m, dtype=float)
+        if not np.all(np.isfinite(home)):
+            return self._refuse(Refusal.DENIED, "Set home denied: position not finite")
+        self.home_ned_m = home
+        self._notice("Home position set")
+        return CommandResult.ok()
+
+    def terminate(self) -> CommandResult:
+        """Flight termination: rotors off at once, wherever the vehicle is."""
+        if not self.armed:
+            return self._refuse(Refusal.DENIED, "Termination denied: not armed")
+        self._disarm("Flight termination: rotors stopped")
         return CommandResult.ok()
 
     def hold(self) -> CommandResult:
@@ -144,8 +210,10 @@ class Autopilot:
             return self._refuse(Refusal.DENIED, f"Reposition denied: bad speed {speed_mps!r}")
         self._set_mode(FlightMode.HOLD)
         pos, vel = self._est_pos_vel()
+        if speed_mps is not None:
+            self._speed_xy = speed_mps
         self._start_line(self._traj.pos_ned_m if self._traj else pos,
-                         self._traj.vel_ned_mps if self._traj else vel, target, speed_mps)
+                         self._traj.vel_ned_mps if self._traj else vel, target)
         if yaw_rad is not None and math.isfinite(yaw_rad):
             assert self._yaw is not None
             self._yaw.set_target(yaw_rad)
@@ -212,11 +280,9 @@ class Autopilot:
                       speed_down=p["MPC_Z_VEL_MAX_DN"], acc_xy=p["MPC_ACC_HOR"],
                       acc_up=p["MPC_ACC_UP_MAX"], acc_down=p["MPC_ACC_DOWN_MAX"])
 
-    def _start_line(self, pos: np.ndarray, vel: np.ndarray, target: np.ndarray,
-                    speed_xy: float | None = None) -> None:
+    def _start_line(self, pos: np.ndarray, vel: np.ndarray, target: np.ndarray) -> None:
         self._traj = LineTrajectory(pos, vel)
         self._traj.set_target(target)
-        self._speed_xy = speed_xy
         yaw = float(self._est[YAW]) if self._est is not None else 0.0
         if self._yaw is None:
             self._yaw = YawTrajectory(yaw)
@@ -294,7 +360,7 @@ class Autopilot:
             self._enter_hold()
             traj, yaw = self._traj, self._yaw
         assert traj is not None and yaw is not None
-        lim = self._limits(getattr(self, "_speed_xy", None))
+        lim = self._limits(self._speed_xy)
         traj.update(dt_s, lim)
         yaw.update(dt_s, math.radians(self.params["MPC_YAWRAUTO_MAX"]))
         sp[SP_KIND] = SetpointKind.TRAJECTORY

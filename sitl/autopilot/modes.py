@@ -28,6 +28,23 @@ class LandedState(IntEnum):
     LANDING = 4
 
 
+class Severity(IntEnum):
+    """MAVLink MAV_SEVERITY of a notice."""
+
+    CRITICAL = 2
+    WARNING = 4
+    NOTICE = 5
+    INFO = 6
+
+
+@dataclass(frozen=True)
+class Notice:
+    """Something the autopilot tells the user (a STATUSTEXT on MAVLink)."""
+
+    severity: Severity
+    text: str
+
+
 class Refusal(Enum):
     """Why a command was not carried out (maps onto MAV_RESULT later)."""
 

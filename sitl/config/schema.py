@@ -63,12 +63,19 @@ class RotorConfig(_Strict):
         return None if self.layout == "custom" else LayoutPreset(self.layout)
 
 
+class BatteryConfig(_Strict):
+    cells: Annotated[int, Field(ge=1, le=14)] = 4
+    capacity_mah: PositiveFloat = 5000.0
+    resistance_ohm: NonNegFloat = 0.02
+
+
 class VehicleConfig(_Strict):
     name: str = "vehicle"
     mass: PositiveFloat
     gravity: PositiveFloat = 9.8
     inertia: Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]
     rotors: RotorConfig
+    battery: BatteryConfig = BatteryConfig()
 
 
 class InitialConfig(_Strict):

@@ -31,6 +31,9 @@ class VehicleModel:
     alloc: np.ndarray            # (4, R)
     gyro: np.ndarray             # (R,)
     mix: np.ndarray              # (R, 4)
+    battery_cells: int = 4
+    battery_capacity_mah: float = 5000.0
+    battery_resistance_ohm: float = 0.02
 
     @property
     def n_rotors(self) -> int:
@@ -73,5 +76,7 @@ def build_vehicle_model(cfg: VehicleConfig) -> VehicleModel:
         rotors=rotors, ct=rc.thrust_coefficient, cm=rc.torque_coefficient,
         jrp_kgm2=rc.gyro_inertia, idle_speed_radps=min(rc.idle_speed, max_speed),
         max_speed_radps=max_speed, alloc=alloc, gyro=gyro_coefficients(rotors),
-        mix=mixing_matrix(alloc),
+        mix=mixing_matrix(alloc), battery_cells=cfg.battery.cells,
+        battery_capacity_mah=cfg.battery.capacity_mah,
+        battery_resistance_ohm=cfg.battery.resistance_ohm,
     )

@@ -134,7 +134,7 @@ def run_closed_loop(scenario: Scenario, integrator: Integrator | None = None,
         sim.control_tick(hook)
         if pacer is not None:
             pacer.wait(sim.t_us)
-        for text in ap.events:
-            events.append((sim.t_s, text))
+        for notice in ap.events:
+            events.append((sim.t_s, notice.text))
         ap.events.clear()
     return ClosedLoopResult(columns, rows[:k], events)

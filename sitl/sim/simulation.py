@@ -23,7 +23,10 @@ from sitl.config.schema import HomeConfig, SensorNoiseConfig
 from sitl.physics.bodies import Integrator, RigidBodies
 from sitl.physics.model import VehicleModel
 from sitl.physics.state import P_GRAVITY, STATE_DIM, VEL
+from sitl.sensors.battery import Battery
+from sitl.sensors.geo import ned_to_geodetic
 from sitl.sensors.suite import SensorSuite
+from sitl.sim.snapshot import VehicleSnapshot
 from sitl.sim.clock import Pacer
 
 # A callback run once per physics step (for per-step logs); it receives the simulation.
@@ -62,18 +65,13 @@ class Simulation:
         for i, ini in enumerate(initial):
             self.bodies.set_state(i, ini.pos_ned_m, ini.vel_ned_mps, ini.euler_rad,
                                   ini.omega_frd_radps)
+        self.initial = tuple(initial)
         ground_d = np.array([max(0.0, float(ini.pos_ned_m[2])) for ini in initial])
         if ground:
             self.bodies.ground_d_m[:] = ground_d
         self.sensors = SensorSuite(n, noise, home, seed)
         self.estimator = TruthEstimator(n, noise, seed, STATE_DIM)
-        self.autopilots = [Autopilot(params[i], models[i], float(ground_d[i]),
-                                     home_ned_m=(initial[i].pos_ned_m[0],
-                                                 initial[i].pos_ned_m[1], ground_d[i]))
-                           for i in range(n)]
-        for ap, ini in zip(self.autopilots, initial):
-            if ini.armed_in_air:
-                ap.start_in_air()
+        self.autopilots = [self._new_autopilot(i) for i in range(n)]
         r = self.bodies.rotor_speed_radps.shape[1]
         self.setpoints = empty_setpoints(n)
         self.gains = np.stack([gains_row(p) for p in params])
@@ -88,8 +86,36 @@ class Simulation:
         self.ctrl_out = np.full((n, O_DIM), np.nan)
         for i, p in enumerate(params):
             p.subscribe(self._param_listener(i))
+        self.home = home
+        self.battery = Battery(np.array([m.battery_cells for m in models]),
+                               np.array([m.battery_capacity_mah for m in models]),
+                               np.array([m.battery_resistance_ohm for m in models]))
+        self._cm = np.array([m.cm for m in models])
+        self._home_geo: dict[int, tuple] = {}
         self._prev_vel = self.bodies.state[:, VEL].copy()
         self._accel_ned = np.zeros((n, 3))
+
+    def _new_autopilot(self, i: int) -> Autopilot:
+        ini = self.initial[i]
+        ground_d = max(0.0, float(ini.pos_ned_m[2]))
+        ap = Autopilot(self.params[i], self.models[i], ground_d,
+                       home_ned_m=(ini.pos_ned_m[0], ini.pos_ned_m[1], ground_d))
+        if ini.armed_in_air:
+            ap.start_in_air()
+        return ap
+
+    def reset_vehicle(self, i: int) -> None:
+        """Put vehicle i back in its start state (a reboot); parameters are kept."""
+        ini = self.initial[i]
+        self.bodies.set_state(i, ini.pos_ned_m, ini.vel_ned_mps, ini.euler_rad,
+                              ini.omega_frd_radps)
+        self.bodies.rotor_speed_radps[i] = 0.0
+        self.ctrl_mem[i] = 0.0
+        self.ctrl_out[i] = np.nan
+        self.battery.consumed_mah[i] = 0.0
+        self._prev_vel[i] = self.bodies.state[i, VEL]
+        self._accel_ned[i] = 0.0
+        self.autopilots[i] = self._new_autopilot(i)
 
     def _param_listener(self, i: int) -> Callable[[str, float], None]:
         def on_change(name: str, _value: float) -> None:
@@ -123,6 +149,8 @@ class Simulation:
         control.update(est, self.setpoints, self.gains, self.bodies.params, self.mix,
                        self.n_rotors, self.speed_min, self.speed_max, self.thrust_max,
                        self.ctrl_mem, dt_ctrl_s, self.bodies.rotor_speed_radps, self.ctrl_out)
+        armed = np.fromiter((ap.armed for ap in self.autopilots), np.bool_, self.n)
+        self.battery.update(dt_ctrl_s, self.bodies.rotor_speed_radps, self._cm, armed)
         dt_s = self.physics_dt_us * 1e-6
         if step_hook is None:
             self.bodies.step(dt_s, self.control_div)
@@ -135,6 +163,31 @@ class Simulation:
         vel = self.bodies.state[:, VEL]
         self._accel_ned[:] = (vel - self._prev_vel) / dt_ctrl_s
         self._prev_vel[:] = vel
+
+    def snapshot(self, i: int) -> VehicleSnapshot:
+        """An immutable picture of vehicle i now (for telemetry)."""
+        s, ap, b = self.sensors, self.autopilots[i], self.battery
+        home_ned = ap.home_ned_m
+        key = (home_ned[0], home_ned[1], home_ned[2])
+        geo = self._home_geo.get(i)
+        if geo is None or geo[0] != key:  # the geodetic home only changes with home itself
+            h = self.home
+            geo = self._home_geo[i] = (key, ned_to_geodetic(*key, h.latitude, h.longitude,
+                                                            h.altitude))
+        lat, lon, alt = geo[1]
+        m = self.models[i]
+        return VehicleSnapshot(
+            i, self.t_us, self.estimator.estimate[i].copy(), self.bodies.state[i].copy(),
+            s.accel_frd_mps2[i].copy(), s.gyro_frd_radps[i].copy(), s.mag_frd_gauss[i].copy(),
+            s.baro_pressure_pa[i].item(), s.baro_alt_m[i].item(), s.gps_lat_deg[i].item(),
+            s.gps_lon_deg[i].item(), s.gps_alt_m[i].item(), s.gps_vel_ned_mps[i].copy(),
+            s.gps_fix_type[i].item(), s.gps_satellites[i].item(), s.gps_eph_m[i].item(),
+            self.bodies.rotor_speed_radps[i, : m.n_rotors].copy(), m.max_speed_radps,
+            self.setpoints[i].copy(), self.ctrl_out[i].copy(), ap.armed, ap.mode,
+            ap.landed_state, ap.can_arm, home_ned.copy(), lat, lon, alt,
+            b.voltage_v[i].item(), b.current_a[i].item(), b.consumed_mah[i].item(),
+            min(1.0, max(0.0, 1.0 - b.consumed_mah[i].item() / b.capacity_mah[i].item())),
+            m.battery_cells, m.max_thrust_n)
 
     def run_until(self, t_us: int, step_hook: StepHook | None = None,
                   pacer: Pacer | None = None) -> None:

@@ -1,0 +1,1 @@
+"""Adapters between the simulation and the outside world; they never reach into physics."""

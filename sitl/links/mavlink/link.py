@@ -1,0 +1,394 @@
+"""One MAVLink link of one vehicle: streams on sim time, commands, parameters, heartbeats.
+
+Threads: the network thread calls ``receive`` (parse, queue) and ``heartbeat_floor``; the
+simulation thread calls ``handle`` (act on a queued message) and ``on_tick`` (streams).  Every
+send goes through one lock, so sequence numbers stay monotonic; nothing here ever blocks.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable
+from queue import SimpleQueue
+from typing import TYPE_CHECKING, Any
+
+from pymavlink.dialects.v20 import common as mav
+
+from sitl.autopilot import commands as cmds
+from sitl.autopilot.modes import CommandResult, FlightMode, Notice, Refusal, Severity
+from sitl.autopilot.parameters import ParamError, ParamType
+from sitl.links.mavlink import px4
+from sitl.links.mavlink.endpoints import Endpoint
+from sitl.links.mavlink.messages import BUILDERS, DEFAULT_RATES_HZ, LinkContext, LinkProfile, heartbeat
+from sitl.links.mavlink.params import MAV_TYPE, ParamTable, decode_value
+from sitl.sensors.geo import geodetic_to_ned
+from sitl.sim.snapshot import VehicleSnapshot
+
+if TYPE_CHECKING:
+    from sitl.sim.simulation import Simulation
+
+HEARTBEAT_PERIOD_S = 1.0
+MAX_DATAGRAM = 1400          # bytes; MAVSDK reads datagrams into a 2048-byte buffer
+DUPLICATE_WINDOW_S = 3.0     # MAVSDK retries a command for about 2 s
+INT32_MAX = 2**31 - 1
+RESULT = {None: mav.MAV_RESULT_ACCEPTED,
+          Refusal.TEMPORARILY_REJECTED: mav.MAV_RESULT_TEMPORARILY_REJECTED,
+          Refusal.DENIED: mav.MAV_RESULT_DENIED, Refusal.UNSUPPORTED: mav.MAV_RESULT_UNSUPPORTED}
+
+Execute = Callable[["Simulation", int, cmds.Command], CommandResult]
+
+
+def _int(v: float, default: int = -1) -> int:
+    """int() of a command parameter that may be NaN or infinite."""
+    return int(v) if math.isfinite(v) else default
+
+
+def _nan_to_none(v: float) -> float | None:
+    return None if v is None or math.isnan(v) else float(v)
+
+
+class MavlinkLink:
+    """A vehicle's MAVLink presence on one endpoint."""
+
+    def __init__(self, endpoint: Endpoint, name: str, vehicle: int, sysid: int,
+                 profile: LinkProfile, ctx: LinkContext, inbox: SimpleQueue,
+                 execute: Execute, tlog: Any | None = None) -> None:
+        self.endpoint = endpoint
+        self.name = name
+        self.vehicle = vehicle
+        self.sysid = sysid
+        self.profile = profile
+        self.ctx = ctx
+        self.inbox = inbox
+        self.execute = execute
+        self.tlog = tlog
+        self._lock = threading.Lock()
+        self._mav = mav.MAVLink(None, srcSystem=sysid, srcComponent=1)
+        self._parsers: dict[Any, mav.MAVLink] = {}
+        self.intervals_us: dict[int, int] = {}
+        self._next_due_us: dict[int, int] = {}
+        self.restore_default_rates()
+        self.last_snapshot: VehicleSnapshot | None = None
+        self._last_hb_wall = 0.0
+        self._last_state: tuple[bool, FlightMode] | None = None
+        self._recent: dict[tuple, tuple[float, int, tuple]] = {}
+        self.params_table: ParamTable | None = None
+        self.stats = {"rx": 0, "rx_bad": 0, "rx_ignored": 0, "tx": 0}
+
+    # ------------------------------------------------------------------------------ sending
+    def send(self, msg: mav.MAVLink_message) -> None:
+        with self._lock:
+            buf = msg.pack(self._mav)
+            self.endpoint.send(buf)
+            self.stats["tx"] += 1
+            if self.tlog is not None:
+                self.tlog.write(buf)
+
+    def statustext(self, notice: Notice) -> None:
+        text = notice.text.encode("utf-8")[:50]
+        self.send(mav.MAVLink_statustext_message(int(notice.severity), text, 0, 0))
+
+    def send_heartbeat(self, snap: VehicleSnapshot) -> None:
+        self.send(heartbeat(snap, self.ctx))
+        self._last_hb_wall = time.monotonic()
+
+    # -------------------------------------------------------------------------- streaming
+    def restore_default_rates(self, msg_id: int | None = None) -> None:
+        defaults = DEFAULT_RATES_HZ[self.profile]
+        ids = [msg_id] if msg_id is not None else list(defaults)
+        for mid in ids:
+            hz = defaults.get(mid, 0.0)
+            if hz > 0:
+                self.intervals_us[mid] = int(round(1e6 / hz))
+            else:
+                self.intervals_us.pop(mid, None)
+            self._next_due_us.pop(mid, None)
+
+    def on_tick(self, t_us: int, snapshot: Callable[[], VehicleSnapshot],
+                built: dict[int, mav.MAVLink_message] | None = None) -> None:
+        """Send every stream that is due at sim time t_us (simulation thread).
+
+        ``built`` caches this tick's messages across the vehicle's links; the due packets go out
+        together in as few datagrams as fit (MAVLink allows several packets per datagram).
+        """
+        intervals = self.intervals_us
+        next_due = self._next_due_us
+        due = [mid for mid in intervals if next_due.get(mid, t_us) <= t_us]
+        snap = None
+        if due or self.last_snapshot is None:
+            snap = snapshot()
+            state = (snap.armed, snap.mode)
+            changed = state != self._last_state
+            self._last_state = state
+            self.last_snapshot = snap
+            if changed:
+                self.send_heartbeat(snap)  # tell clients about arming and mode changes at once
+        if not due or snap is None:
+            return
+        cache = built if built is not None else {}
+        out = bytearray()
+        with self._lock:
+            for mid in due:
+                iv = intervals[mid]
+                nxt = next_due.get(mid, t_us) + iv
+                next_due[mid] = nxt if nxt > t_us else t_us + iv  # no burst after a gap
+                msg = cache.get(mid)
+                if msg is None:
+                    msg = cache[mid] = BUILDERS[mid](snap, self.ctx)
+                buf = msg.pack(self._mav)
+                if len(out) + len(buf) > MAX_DATAGRAM:
+                    self.endpoint.send(bytes(out))
+                    out.clear()
+                out += buf
+                if self.tlog is not None:
+                    self.tlog.write(buf)
+            self.stats["tx"] += len(due)
+            if out:
+                self.endpoint.send(bytes(out))
+
+    def heartbeat_floor(self) -> None:
+        """Network thread: keep 1 Hz wall-clock heartbeats whatever the simulation does."""
+        snap = self.last_snapshot
+        if snap is not None and time.monotonic() - self._last_hb_wall >= HEARTBEAT_PERIOD_S:
+            self.send_heartbeat(snap)
+
+    # -------------------------------------------------------------------------- receiving
+    def receive(self, data: bytes, peer: Any) -> None:
+        """Network thread: parse bytes from a peer, queue valid messages for the sim thread."""
+        parser = self._parsers.get(peer)
+        if parser is None:
+            parser = mav.MAVLink(None, srcSystem=self.sysid, srcComponent=1)
+            parser.robust_parsing = True
+            self._parsers[peer] = parser
+        try:
+            msgs = parser.parse_buffer(data) or []
+        except Exception:  # pymavlink raises on some malformed input even when robust
+            self.stats["rx_bad"] += 1
+            self.ctx.rx_errors += 1
+            return
+        for msg in msgs:
+            if msg.get_type() == "BAD_DATA":
+                self.stats["rx_bad"] += 1
+                self.ctx.rx_errors += 1
+                continue
+            self.stats["rx"] += 1
+            self.ctx.rx_total += 1
+            if self.tlog is not None:
+                self.tlog.write(msg.get_msgbuf())
+            if msg.get_srcSystem() == 0:
+                self.stats["rx_ignored"] += 1
+                continue
+            self.inbox.put((self, msg))
+
+    def _for_us(self, target_system: int, target_component: int | None = None) -> bool:
+        ok = target_system in (0, self.sysid) and target_component in (None, 0, 1)
+        if not ok:
+            self.stats["rx_ignored"] += 1
+        return ok
+
+    # --------------------------------------------------------------- acting (sim thread)
+    def handle(self, msg: mav.MAVLink_message, sim: "Simulation") -> None:
+        """Act on one received message (simulation thread)."""
+        kind = msg.get_type()
+        if kind in ("COMMAND_LONG", "COMMAND_INT"):
+            if self._for_us(msg.target_system, msg.target_component):
+                self._command(msg, sim)
+        elif kind == "SET_MODE":
+            if self._for_us(msg.target_system):
+                main, sub = (msg.custom_mode >> 16) & 0xFF, (msg.custom_mode >> 24) & 0xFF
+                self._run(sim, self._mode_command(float(msg.base_mode), main, sub))
+        elif kind in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
+            if self._for_us(msg.target_system, msg.target_component):
+                self._param(msg, sim)
+
+    def _ack(self, msg: mav.MAVLink_message, result: int) -> None:
+        self.send(mav.MAVLink_command_ack_message(msg.command, result, 0, 0,
+                                                  msg.get_srcSystem(), msg.get_srcComponent()))
+
+    def _command(self, msg: mav.MAVLink_message, sim: "Simulation") -> None:
+        key = (msg.get_srcSystem(), msg.get_srcComponent(), msg.get_msgId(),
+               bytes(msg.get_payload() or b""))
+        now = time.monotonic()
+        for k, (seen, _, _) in list(self._recent.items()):
+            if now - seen > DUPLICATE_WINDOW_S:
+                del self._recent[k]
+        ap = sim.autopilots[self.vehicle]
+        recent = self._recent.get(key)
+        if recent is not None and recent[2] == (ap.armed, ap.mode):
+            # a retry (same bytes, nothing changed since): answer again, act once
+            self._ack(msg, recent[1])
+            return
+        result = self._command_result(msg, sim)
+        ap = sim.autopilots[self.vehicle]
+        self._recent[key] = (now, result, (ap.armed, ap.mode))
+        self._ack(msg, result)
+        self._after_ack(msg, sim, result)
+
+    def _run(self, sim: "Simulation", cmd: cmds.Command | CommandResult) -> int:
+        if isinstance(cmd, CommandResult):
+            res = cmd
+            if res.reason:
+                sim.autopilots[self.vehicle].events.append(Notice(Severity.WARNING, res.reason))
+        else:
+            res = self.execute(sim, self.vehicle, cmd)
+        return RESULT[res.refusal] if not res.accepted else mav.MAV_RESULT_ACCEPTED
+
+    def _mode_command(self, base: float, main: int, sub: int) -> cmds.Command | CommandResult:
+        if not int(base) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return CommandResult.refuse(Refusal.UNSUPPORTED, "Set mode denied: only PX4 custom modes")
+        mode = px4.mode_from_px4(main, sub)
+        if isinstance(mode, str):
+            return CommandResult.refuse(Refusal.TEMPORARILY_REJECTED, mode)
+        return cmds.SetMode(mode)
+
+    def _command_result(self, msg: mav.MAVLink_message, sim: "Simulation") -> int:
+        c = msg.command
+        p = [msg.param1, msg.param2, msg.param3, msg.param4]
+        is_int = msg.get_type() == "COMMAND_INT"
+        if is_int:
+            x, y, z = msg.x, msg.y, msg.z
+            lat = None if x == INT32_MAX else x * 1e-7
+            lon = None if y == INT32_MAX else y * 1e-7
+            frame = msg.frame
+        else:
+            lat, lon, z = _nan_to_none(msg.param5), _nan_to_none(msg.param6), msg.param7
+            frame = mav.MAV_FRAME_GLOBAL
+        snap = self.last_snapshot
+        if c == mav.MAV_CMD_COMPONENT_ARM_DISARM:
+            force = abs(p[1] - 21196.0) < 0.5 if math.isfinite(p[1]) else False
+            return self._run(sim, cmds.Arm(force) if p[0] == p[0] and p[0] > 0.5 else cmds.Disarm(force))
+        if c == mav.MAV_CMD_DO_SET_MODE:
+            return self._run(sim, self._mode_command(p[0] if p[0] == p[0] else 0.0, _int(p[1]),
+                                                    _int(p[2], 0)))
+        if c == mav.MAV_CMD_NAV_TAKEOFF:
+            alt = None
+            if z == z and snap is not None:
+                alt = float(z) - snap.home_alt_m
+                if not math.isfinite(alt) or alt <= 0.0:
+                    return self._run(sim, CommandResult.refuse(
+                        Refusal.DENIED, f"Takeoff denied: altitude {z:g} m AMSL is not above home"))
+            return self._run(sim, cmds.Takeoff(alt))
+        if c == mav.MAV_CMD_NAV_LAND:
+            return self._run(sim, cmds.Land())
+        if c == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return self._run(sim, cmds.ReturnToLaunch())
+        if c == mav.MAV_CMD_DO_REPOSITION:
+            if not _int(p[1], 0) & 1:
+                return mav.MAV_RESULT_UNSUPPORTED  # PX4: needs MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
+            return self._run(sim, self._reposition(p, lat, lon, z, frame))
+        if c == mav.MAV_CMD_DO_CHANGE_SPEED:
+            if not (p[1] == p[1] and p[1] > 0):
+                return mav.MAV_RESULT_ACCEPTED  # -1 / NaN: no change
+            return self._run(sim, cmds.ChangeSpeed(float(p[1])))
+        if c == mav.MAV_CMD_DO_SET_HOME:
+            if (p[0] == p[0] and p[0] > 0.5) or lat is None or lon is None:
+                return self._run(sim, cmds.SetHome())
+            n, e, d = self._to_ned(lat, lon, z, frame)
+            return self._run(sim, cmds.SetHome(n, e, d))
+        if c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
+            return self._set_interval(_int(p[0]), p[1])
+        if c == mav.MAV_CMD_REQUEST_MESSAGE:
+            return mav.MAV_RESULT_ACCEPTED if _int(p[0]) in BUILDERS else mav.MAV_RESULT_DENIED
+        if c == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            return mav.MAV_RESULT_ACCEPTED
+        if c == mav.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN:
+            if _int(p[0]) == 1:
+                return self._run(sim, cmds.Reboot())
+            if _int(p[0], 0) == 0:
+                return mav.MAV_RESULT_ACCEPTED
+            return self._run(sim, CommandResult.refuse(
+                Refusal.UNSUPPORTED, "Shutdown not supported: stop the simulator instead"))
+        if c == mav.MAV_CMD_DO_FLIGHTTERMINATION:
+            if p[0] == p[0] and p[0] > 0.5:
+                return self._run(sim, cmds.Terminate())
+            return mav.MAV_RESULT_ACCEPTED
+        return mav.MAV_RESULT_UNSUPPORTED
+
+    def _after_ack(self, msg: mav.MAVLink_message, sim: "Simulation", result: int) -> None:
+        if result != mav.MAV_RESULT_ACCEPTED:
+            return
+        snap = sim.snapshot(self.vehicle)
+        if msg.command == mav.MAV_CMD_REQUEST_MESSAGE:
+            self.send(BUILDERS[int(msg.param1)](snap, self.ctx))
+        elif msg.command == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            self.send(BUILDERS[mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION](snap, self.ctx))
+
+    def _set_interval(self, msg_id: int, interval_us: float) -> int:
+        if msg_id not in BUILDERS or interval_us != interval_us:
+            return mav.MAV_RESULT_FAILED
+        if interval_us < 0:
+            self.intervals_us.pop(msg_id, None)
+            self._next_due_us.pop(msg_id, None)
+        elif interval_us == 0:
+            self.restore_default_rates(msg_id)
+        else:
+            self.intervals_us[msg_id] = max(1, int(interval_us))
+            self._next_due_us.pop(msg_id, None)
+        return mav.MAV_RESULT_ACCEPTED
+
+    def _to_ned(self, lat: float, lon: float, alt: float, frame: int) -> tuple[float, float, float]:
+        c = self.ctx
+        snap = self.last_snapshot
+        if alt != alt:
+            alt_amsl = math.nan
+        elif frame in (mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+            alt_amsl = alt + (snap.home_alt_m if snap else c.home_alt_m)
+        else:
+            alt_amsl = alt
+        n, e, d = geodetic_to_ned(lat, lon, 0.0 if alt_amsl != alt_amsl else alt_amsl,
+                                  c.home_lat_deg, c.home_lon_deg, c.home_alt_m)
+        return n, e, (math.nan if alt_amsl != alt_amsl else d)
+
+    def _reposition(self, p: list[float], lat: float | None, lon: float | None, z: float,
+                    frame: int) -> cmds.Command | CommandResult:
+        n = e = d = None
+        if lat is not None and lon is not None:
+            if not (math.isfinite(lat) and math.isfinite(lon) and abs(lat) <= 90 and abs(lon) <= 180):
+                return CommandResult.refuse(Refusal.DENIED, "Reposition denied: bad coordinates")
+            n, e, dd = self._to_ned(lat, lon, z, frame)
+            d = None if dd != dd else dd
+        elif z == z:
+            _, _, dd = self._to_ned(self.ctx.home_lat_deg, self.ctx.home_lon_deg, z, frame)
+            d = dd
+        speed = p[0] if p[0] == p[0] and p[0] > 0 else None
+        yaw = p[3] if p[3] == p[3] else None
+        return cmds.Reposition(n, e, d, speed, yaw)
+
+    # ------------------------------------------------------------------------- parameters
+    def _param(self, msg: mav.MAVLink_message, sim: "Simulation") -> None:
+        params = sim.params[self.vehicle]
+        if self.params_table is None or self.params_table.params is not params:
+            self.params_table = ParamTable(params)
+        table = self.params_table
+        kind = msg.get_type()
+        if kind == "PARAM_REQUEST_LIST":
+            for name in table.names:
+                self.send(table.value_message(name))
+            return
+        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
+        name = name.rstrip("\x00")
+        if kind == "PARAM_REQUEST_READ":
+            if msg.param_index >= 0:
+                if msg.param_index < len(table.names):
+                    self.send(table.value_message(table.names[msg.param_index]))
+                return
+            if name in table.index:
+                self.send(table.value_message(name))
+            return  # PX4 does not answer unknown names
+        if name not in table.index:
+            sim.autopilots[self.vehicle].events.append(
+                Notice(Severity.WARNING, f"Param set denied: unknown parameter {name}"))
+            return
+        d = params.definition(name)
+        if msg.param_type != MAV_TYPE[d.type]:
+            sim.autopilots[self.vehicle].events.append(Notice(
+                Severity.WARNING, f"Param {name}: type {msg.param_type} given, it is "
+                f"{'INT32' if d.type is ParamType.INT32 else 'REAL32'}"))
+        else:
+            try:
+                params.set(name, decode_value(msg.param_type, msg.param_value))
+            except ParamError as exc:
+                sim.autopilots[self.vehicle].events.append(Notice(Severity.WARNING, str(exc)))
+        self.send(table.value_message(name))  # echo the stored value (old one if refused)

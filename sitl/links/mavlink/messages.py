@@ -1,0 +1,285 @@
+"""Telemetry messages built from a VehicleSnapshot, and the stream tables (rates per link).
+
+All timestamps come from sim time (time_boot_ms = sim ms since start).  Positions are the
+estimate, as PX4 reports its EKF's; geodetic values are NED about the simulation's home.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mav
+
+from sitl.autopilot.modes import FlightMode
+from sitl.autopilot.setpoint import O_Q, O_RATES, O_THRUST_N, SP_ACC, SP_POS, SP_VEL, SP_YAW, SP_YAWRATE
+from sitl.physics.state import EULER, OMEGA, POS, QUAT, VEL, YAW
+from sitl.sensors.geo import ned_to_geodetic
+from sitl.sim.snapshot import VehicleSnapshot
+from sitl.links.mavlink import px4
+
+SENSORS = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+           | mav.MAV_SYS_STATUS_SENSOR_3D_MAG | mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+           | mav.MAV_SYS_STATUS_SENSOR_GPS | mav.MAV_SYS_STATUS_AHRS
+           | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mav.MAV_SYS_STATUS_SENSOR_BATTERY)
+PREARM = mav.MAV_SYS_STATUS_PREARM_CHECK
+UINT16_UNKNOWN = 65535
+
+
+@dataclass
+class LinkContext:
+    """What builders need besides the snapshot."""
+
+    sysid: int
+    motor_order: list[int]
+    wall_epoch_us: int          # unix time at sim time 0
+    home_alt_m: float           # AMSL of the NED origin
+    home_lat_deg: float
+    home_lon_deg: float
+    rx_errors: int = 0
+    rx_total: int = 0
+
+
+def _ms(s: VehicleSnapshot) -> int:
+    return (s.t_us // 1000) & 0xFFFFFFFF
+
+
+def _geo(s: VehicleSnapshot, c: LinkContext) -> tuple[float, float, float]:
+    n, e, d = s.estimate[POS]
+    return ned_to_geodetic(n, e, d, c.home_lat_deg, c.home_lon_deg, c.home_alt_m)
+
+
+def heartbeat(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    status = mav.MAV_STATE_ACTIVE if s.armed else mav.MAV_STATE_STANDBY
+    return mav.MAVLink_heartbeat_message(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4,
+                                         px4.base_mode(s.mode, s.armed), px4.custom_mode(s.mode),
+                                         status, 3)
+
+
+def sys_status(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    health = SENSORS | (PREARM if s.can_arm else 0)
+    drop = int(10000 * c.rx_errors / c.rx_total) if c.rx_total else 0
+    return mav.MAVLink_sys_status_message(
+        SENSORS | PREARM, SENSORS | PREARM, health, 250, int(s.battery_voltage_v * 1000),
+        int(s.battery_current_a * 100), int(round(s.battery_remaining * 100)),
+        min(drop, 10000), min(c.rx_errors, 65535), 0, 0, 0, 0)
+
+
+def gps_raw_int(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    vn, ve, vd = s.gps_vel_ned_mps
+    cog = (math.degrees(math.atan2(ve, vn)) % 360.0) if math.hypot(vn, ve) > 0.1 else 0.0
+    return mav.MAVLink_gps_raw_int_message(
+        s.t_us, s.gps_fix_type, int(round(s.gps_lat_deg * 1e7)), int(round(s.gps_lon_deg * 1e7)),
+        int(round(s.gps_alt_m * 1000)), int(s.gps_eph_m * 100), int(s.gps_eph_m * 150),
+        int(math.hypot(vn, ve) * 100), int(cog * 100), s.gps_satellites)
+
+
+def attitude(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    r, p, y = s.estimate[EULER]
+    wx, wy, wz = s.estimate[OMEGA]
+    return mav.MAVLink_attitude_message(_ms(s), r, p, math.remainder(y, 2.0 * math.pi), wx, wy, wz)
+
+
+def attitude_quaternion(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    w, x, y, z = s.estimate[QUAT]
+    wx, wy, wz = s.estimate[OMEGA]
+    return mav.MAVLink_attitude_quaternion_message(_ms(s), w, x, y, z, wx, wy, wz, [0.0] * 4)
+
+
+def local_position_ned(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    x, y, z = s.estimate[POS]
+    vx, vy, vz = s.estimate[VEL]
+    return mav.MAVLink_local_position_ned_message(_ms(s), x, y, z, vx, vy, vz)
+
+
+def global_position_int(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    lat, lon, alt = _geo(s, c)
+    vx, vy, vz = s.estimate[VEL]
+    hdg = int(round(math.degrees(s.estimate[YAW]) % 360.0 * 100)) % 36000
+    return mav.MAVLink_global_position_int_message(
+        _ms(s), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
+        int(round((alt - s.home_alt_m) * 1000)), int(vx * 100), int(vy * 100), int(vz * 100), hdg)
+
+
+def odometry(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    x, y, z = s.estimate[POS]
+    q = s.estimate[QUAT]
+    w_, qx, qy, qz = q
+    # velocity in the body frame (child frame FRD), as PX4 sends it
+    v = s.estimate[VEL]
+    r = np.array([[1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - w_ * qz), 2 * (qx * qz + w_ * qy)],
+                  [2 * (qx * qy + w_ * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - w_ * qx)],
+                  [2 * (qx * qz - w_ * qy), 2 * (qy * qz + w_ * qx), 1 - 2 * (qx * qx + qy * qy)]])
+    vb = r.T @ v
+    wx, wy, wz = s.estimate[OMEGA]
+    nan21 = [math.nan] * 21
+    return mav.MAVLink_odometry_message(
+        s.t_us, mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_BODY_FRD, x, y, z, list(q), *vb, wx, wy,
+        wz, nan21, nan21, 0, mav.MAV_ESTIMATOR_TYPE_NAIVE, 100)
+
+
+def highres_imu(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    ax, ay, az = s.accel_frd_mps2
+    gx, gy, gz = s.gyro_frd_radps
+    mx, my, mz = s.mag_frd_gauss
+    return mav.MAVLink_highres_imu_message(
+        s.t_us, ax, ay, az, gx, gy, gz, mx, my, mz, s.baro_pressure_pa / 100.0, 0.0,
+        s.baro_alt_m, 25.0, 0x1FFF, 0)
+
+
+def scaled_pressure(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    return mav.MAVLink_scaled_pressure_message(_ms(s), s.baro_pressure_pa / 100.0, 0.0, 2500, 0)
+
+
+def altitude(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    _, _, alt = _geo(s, c)
+    rel = alt - s.home_alt_m
+    local = -float(s.estimate[POS][2])
+    return mav.MAVLink_altitude_message(s.t_us, alt, alt, local, rel, math.nan, rel)
+
+
+def vfr_hud(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    v = s.estimate[VEL]
+    _, _, alt = _geo(s, c)
+    thrust = s.control_out[O_THRUST_N]
+    throttle = 0 if math.isnan(thrust) else int(round(100 * thrust / s.max_thrust_n))
+    hdg = int(math.degrees(s.estimate[YAW]) % 360.0) % 360
+    ground = float(math.hypot(v[0], v[1]))
+    return mav.MAVLink_vfr_hud_message(ground, ground, hdg, throttle, alt, float(-v[2]))
+
+
+def extended_sys_state(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    return mav.MAVLink_extended_sys_state_message(mav.MAV_VTOL_STATE_UNDEFINED,
+                                                  int(s.landed_state))
+
+
+def battery_status(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    cell_mv = int(round(s.battery_voltage_v / s.battery_cells * 1000))
+    cells = [cell_mv] * min(s.battery_cells, 10) + [UINT16_UNKNOWN] * (10 - min(s.battery_cells, 10))
+    return mav.MAVLink_battery_status_message(
+        0, mav.MAV_BATTERY_FUNCTION_ALL, mav.MAV_BATTERY_TYPE_LIPO, 2500, cells,
+        int(s.battery_current_a * 100), int(s.battery_consumed_mah), -1,
+        int(round(s.battery_remaining * 100)))
+
+
+def system_time(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    return mav.MAVLink_system_time_message(c.wall_epoch_us + s.t_us, _ms(s))
+
+
+def attitude_target(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    q = s.control_out[O_Q]
+    rates = s.control_out[O_RATES]
+    thrust = s.control_out[O_THRUST_N]
+    qv = [1.0, 0.0, 0.0, 0.0] if math.isnan(q[0]) else [float(v) for v in q]
+    rv = [0.0 if math.isnan(v) else float(v) for v in rates]
+    th = 0.0 if math.isnan(thrust) else float(thrust / s.max_thrust_n)
+    return mav.MAVLink_attitude_target_message(_ms(s), 0, qv, *rv, th)
+
+
+def position_target_local_ned(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    sp = s.setpoint
+    vals = [*sp[SP_POS], *sp[SP_VEL], *sp[SP_ACC], sp[SP_YAW], sp[SP_YAWRATE]]
+    mask = 0
+    bits = (1, 2, 4, 8, 16, 32, 64, 128, 256, 1024, 2048)
+    for bit, v in zip(bits, vals):
+        if math.isnan(v):
+            mask |= bit
+    return mav.MAVLink_position_target_local_ned_message(_ms(s), mav.MAV_FRAME_LOCAL_NED, mask,
+                                                         *[float(v) for v in vals])
+
+
+def _pwm(s: VehicleSnapshot, c: LinkContext) -> list[int]:
+    """Rotor outputs in PX4's motor order as PWM microseconds (1000 stopped, 2000 full)."""
+    out = []
+    for k in c.motor_order:
+        frac = s.rotor_speed_radps[k] / s.max_rotor_speed_radps if s.max_rotor_speed_radps else 0
+        out.append(int(round(1000 + 1000 * min(1.0, max(0.0, frac)))))
+    return out
+
+
+def servo_output_raw(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    pwm = _pwm(s, c) + [0] * 16
+    return mav.MAVLink_servo_output_raw_message(s.t_us & 0xFFFFFFFF, 0, *pwm[:8], *pwm[8:16])
+
+
+def actuator_output_status(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    pwm = _pwm(s, c)
+    return mav.MAVLink_actuator_output_status_message(
+        s.t_us, (1 << len(pwm)) - 1, [float(v) for v in pwm] + [0.0] * (32 - len(pwm)))
+
+
+def home_position(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    x, y, z = s.home_ned_m
+    return mav.MAVLink_home_position_message(
+        int(round(s.home_lat_deg * 1e7)), int(round(s.home_lon_deg * 1e7)),
+        int(round(s.home_alt_m * 1000)), x, y, z, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, s.t_us)
+
+
+def autopilot_version(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    return mav.MAVLink_autopilot_version_message(
+        px4.CAPABILITIES, px4.FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
+        c.sysid - 1 + 1000, [0] * 18)
+
+
+Builder = Callable[[VehicleSnapshot, LinkContext], mav.MAVLink_message]
+
+BUILDERS: dict[int, Builder] = {
+    mav.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
+    mav.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
+    mav.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
+    mav.MAVLINK_MSG_ID_ATTITUDE: attitude,
+    mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: attitude_quaternion,
+    mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local_position_ned,
+    mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: global_position_int,
+    mav.MAVLINK_MSG_ID_ODOMETRY: odometry,
+    mav.MAVLINK_MSG_ID_HIGHRES_IMU: highres_imu,
+    mav.MAVLINK_MSG_ID_SCALED_PRESSURE: scaled_pressure,
+    mav.MAVLINK_MSG_ID_ALTITUDE: altitude,
+    mav.MAVLINK_MSG_ID_VFR_HUD: vfr_hud,
+    mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: extended_sys_state,
+    mav.MAVLINK_MSG_ID_BATTERY_STATUS: battery_status,
+    mav.MAVLINK_MSG_ID_SYSTEM_TIME: system_time,
+    mav.MAVLINK_MSG_ID_ATTITUDE_TARGET: attitude_target,
+    mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: position_target_local_ned,
+    mav.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: servo_output_raw,
+    mav.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: actuator_output_status,
+    mav.MAVLINK_MSG_ID_HOME_POSITION: home_position,
+    mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
+}
+
+
+class LinkProfile(Enum):
+    """PX4's mavlink instance modes: the API link streams 'onboard', the GCS link 'normal'."""
+
+    ONBOARD = "onboard"
+    NORMAL = "normal"
+
+
+_M = mav
+# Hz per message (contract section 3.4; the GCS link with px4-rc.mavlink's SITL overrides)
+DEFAULT_RATES_HZ: dict[LinkProfile, dict[int, float]] = {
+    LinkProfile.ONBOARD: {
+        _M.MAVLINK_MSG_ID_ATTITUDE: 100.0, _M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0,
+        _M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 30.0, _M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 50.0,
+        _M.MAVLINK_MSG_ID_HIGHRES_IMU: 50.0, _M.MAVLINK_MSG_ID_ODOMETRY: 30.0,
+        _M.MAVLINK_MSG_ID_GPS_RAW_INT: 8.0, _M.MAVLINK_MSG_ID_SYS_STATUS: 5.0,
+        _M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0, _M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
+        _M.MAVLINK_MSG_ID_HOME_POSITION: 0.5, _M.MAVLINK_MSG_ID_ALTITUDE: 10.0,
+        _M.MAVLINK_MSG_ID_VFR_HUD: 10.0, _M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 10.0,
+        _M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 10.0, _M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 10.0,
+        _M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0, _M.MAVLINK_MSG_ID_SCALED_PRESSURE: 1.0,
+    },
+    LinkProfile.NORMAL: {
+        _M.MAVLINK_MSG_ID_ATTITUDE: 50.0, _M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0,
+        _M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 50.0, _M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 50.0,
+        _M.MAVLINK_MSG_ID_GPS_RAW_INT: 5.0, _M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+        _M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0, _M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
+        _M.MAVLINK_MSG_ID_HOME_POSITION: 0.5, _M.MAVLINK_MSG_ID_ALTITUDE: 1.0,
+        _M.MAVLINK_MSG_ID_VFR_HUD: 4.0, _M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 50.0,
+        _M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 50.0, _M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 50.0,
+        _M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0, _M.MAVLINK_MSG_ID_SCALED_PRESSURE: 1.0,
+    },
+}

@@ -1,0 +1,1 @@
+"""Vehicle files shipped with the package (links to configs/vehicles/)."""

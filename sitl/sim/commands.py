@@ -1,0 +1,42 @@
+"""Carry out a typed command on vehicle i of a Simulation (always on the simulation thread)."""
+
+from __future__ import annotations
+
+from sitl.autopilot import commands as c
+from sitl.autopilot.modes import CommandResult, Refusal
+from sitl.sim.simulation import Simulation
+
+
+def execute(sim: Simulation, i: int, cmd: c.Command) -> CommandResult:
+    """Apply cmd to vehicle i; the result says whether it was accepted and why not."""
+    ap = sim.autopilots[i]
+    match cmd:
+        case c.Arm(force=force):
+            return ap.arm(force)
+        case c.Disarm(force=force):
+            return ap.disarm(force)
+        case c.Takeoff(altitude_m=alt):
+            return ap.takeoff(alt)
+        case c.Land():
+            return ap.land()
+        case c.ReturnToLaunch():
+            return ap.return_to_launch()
+        case c.SetMode(mode=mode):
+            return ap.set_mode(mode)
+        case c.Reposition(north_m=n, east_m=e, down_m=d, speed_mps=v, yaw_rad=yaw):
+            est = sim.estimator.estimate[i]
+            target = (est[0] if n is None else n, est[1] if e is None else e,
+                      est[2] if d is None else d)
+            return ap.goto(target, v, yaw)
+        case c.ChangeSpeed(speed_mps=v):
+            return ap.change_speed(v)
+        case c.SetHome(north_m=n, east_m=e, down_m=d):
+            return ap.set_home(None if n is None or e is None or d is None else (n, e, d))
+        case c.Terminate():
+            return ap.terminate()
+        case c.Reboot():
+            if ap.armed:
+                return ap._refuse(Refusal.DENIED, "Reboot denied: vehicle armed")
+            sim.reset_vehicle(i)
+            return CommandResult.ok()
+    return CommandResult.refuse(Refusal.UNSUPPORTED, f"unsupported command {cmd!r}")

@@ -1,0 +1,126 @@
+"""Run a Simulation with live links: the simulation loop on one thread, the network on another.
+
+The network thread only parses and queues (and keeps a 1 Hz wall-clock heartbeat floor); the
+simulation thread drains the queue at every control tick, acts, and sends the due streams.
+Neither ever waits for the other.
+"""
+
+from __future__ import annotations
+
+import selectors
+import sys
+import threading
+import time
+import traceback
+from queue import Empty, SimpleQueue
+
+from sitl.links.mavlink.link import MavlinkLink
+from sitl.sim.clock import Pacer
+from sitl.sim.simulation import Simulation
+
+SELECT_TIMEOUT_S = 0.05
+
+
+class Runtime:
+    """Owns the threads around one Simulation and its MAVLink links."""
+
+    def __init__(self, sim: Simulation, links: list[MavlinkLink], pacer: Pacer,
+                 inbox: SimpleQueue) -> None:
+        self.sim = sim
+        self.links = links
+        self.pacer = pacer
+        self.inbox = inbox
+        self.stop_event = threading.Event()
+        self.handler_errors = 0
+        self._by_vehicle: dict[int, list[MavlinkLink]] = {}
+        for link in links:
+            self._by_vehicle.setdefault(link.vehicle, []).append(link)
+        self._net = threading.Thread(target=self._network_loop, name="sitl-network", daemon=True)
+
+    # --------------------------------------------------------------------- network thread
+    def _network_loop(self) -> None:
+        sel = selectors.DefaultSelector()
+        owners = {}
+        for link in self.links:
+            for sock in link.endpoint.sockets():
+                sel.register(sock, selectors.EVENT_READ, link)
+                owners[sock] = link
+        while not self.stop_event.is_set():
+            try:
+                events = sel.select(SELECT_TIMEOUT_S)
+            except OSError:
+                events = []
+            for key, _ in events:
+                link: MavlinkLink = key.data
+                try:
+                    for data, peer in link.endpoint.read(key.fileobj):
+                        link.receive(data, peer)
+                except Exception:  # never let a peer kill the network thread
+                    link.stats["rx_bad"] += 1
+                new = getattr(link.endpoint, "new_sockets", None)
+                while new:
+                    sock = new.pop()
+                    sel.register(sock, selectors.EVENT_READ, link)
+            for sock in list(sel.get_map().values()):
+                if sock.fileobj.fileno() < 0:
+                    sel.unregister(sock.fileobj)
+            for link in self.links:
+                link.heartbeat_floor()
+        sel.close()
+
+    # ------------------------------------------------------------------ simulation thread
+    def _drain_inbox(self) -> None:
+        while True:
+            try:
+                link, msg = self.inbox.get_nowait()
+            except Empty:
+                return
+            try:
+                link.handle(msg, self.sim)
+            except Exception:  # a bad message must never stop the flight
+                self.handler_errors += 1
+                if self.handler_errors <= 3:
+                    traceback.print_exc(file=sys.stderr)
+
+    def _publish(self) -> None:
+        sim = self.sim
+        for i, links in self._by_vehicle.items():
+            cache: list = []
+
+            def snapshot(i: int = i, cache: list = cache):
+                if not cache:
+                    cache.append(sim.snapshot(i))
+                return cache[0]
+
+            ap = sim.autopilots[i]
+            notices = list(ap.events)
+            ap.events.clear()
+            built: dict = {}
+            for link in links:
+                link.on_tick(sim.t_us, snapshot, built)
+                for notice in notices:
+                    link.statustext(notice)
+
+    def run(self) -> None:
+        """Run until stop() (blocks the calling thread, which becomes the simulation thread)."""
+        self._net.start()
+        for link in self.links:  # heartbeats and streams from the first moment
+            link.on_tick(self.sim.t_us, lambda i=link.vehicle: self.sim.snapshot(i))
+            if link.last_snapshot is not None:
+                link.send_heartbeat(link.last_snapshot)
+        self.pacer.start(self.sim.t_us)
+        while not self.stop_event.is_set():
+            self._drain_inbox()
+            self.sim.control_tick()
+            self._publish()
+            self.pacer.wait(self.sim.t_us)
+        self._net.join(timeout=1.0)
+
+    def stop(self) -> None:
+        self.stop_event.set()
+
+    def close(self) -> None:
+        for link in self.links:
+            link.endpoint.close()
+            if link.tlog is not None:
+                link.tlog.close()

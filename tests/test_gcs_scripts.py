@@ -1,0 +1,34 @@
+"""Every example in gcs_scripts/ runs, as a user runs it, against a live vehicle."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from live_vehicle import ROOT, live_vehicle
+
+SCRIPTS = {
+    "mavsdk_takeoff_land.py": ("mavsdk", "Landed and disarmed"),
+    "mavsdk_telemetry.py": ("mavsdk", "V "),
+    "mavsdk_goto.py": ("mavsdk", "Back home and disarmed"),
+    "pymavlink_arm_takeoff_land.py": ("pymavlink", "Landed and disarmed"),
+    "pymavlink_param_dump.py": ("pymavlink", "MIS_TAKEOFF_ALT"),
+}
+
+
+def test_every_script_is_covered():
+    shipped = {p.name for p in (ROOT / "gcs_scripts").glob("*.py") if not p.name.startswith("_")}
+    assert shipped == set(SCRIPTS)
+
+
+@pytest.mark.parametrize("script", sorted(SCRIPTS))
+def test_script_runs_against_a_live_vehicle(script):
+    client, expected = SCRIPTS[script]
+    with live_vehicle(speed_factor=5.0) as v:
+        address = v.mavsdk_address if client == "mavsdk" else v.pymavlink_address
+        res = subprocess.run([sys.executable, str(ROOT / "gcs_scripts" / script), address],
+                             capture_output=True, text=True, timeout=180, cwd=ROOT)
+        assert res.returncode == 0, res.stdout + res.stderr
+        assert expected in res.stdout
