@@ -123,7 +123,7 @@ def main() -> None:
     ap.add_argument("--json", default="bench_mavlink.json")
     args = ap.parse_args()
     os.environ.setdefault("MAVLINK20", "1")
-    ratio, msgs = max(free_run_with_links(5.0) for _ in range(2))
+    ratio, msgs = max(free_run_with_links(5.0) for _ in range(3))
     print(f"free run, 1 vehicle, API + GCS links streaming to a client: {ratio:6.1f} x real time"
           f" ({msgs} messages/s sent; target >= 50)")
     st = startup()

@@ -14,6 +14,7 @@ from collections.abc import Callable
 from queue import SimpleQueue
 from typing import TYPE_CHECKING, Any
 
+from fastcrc.crc16 import mcrf4xx
 from pymavlink.dialects.v20 import common as mav
 
 from sitl.autopilot import commands as cmds
@@ -38,6 +39,16 @@ RESULT = {None: mav.MAV_RESULT_ACCEPTED,
           Refusal.DENIED: mav.MAV_RESULT_DENIED, Refusal.UNSUPPORTED: mav.MAV_RESULT_UNSUPPORTED}
 
 Execute = Callable[["Simulation", int, cmds.Command], CommandResult]
+
+
+def _with_seq(packet: bytes, seq: int, crc_extra: int) -> bytes:
+    """An unsigned MAVLink 2 packet with another sequence number (CRC recomputed)."""
+    buf = bytearray(packet)
+    buf[4] = seq
+    crc = mcrf4xx(bytes(buf[1:-2]) + bytes((crc_extra,)), 0xFFFF)
+    buf[-2] = crc & 0xFF
+    buf[-1] = crc >> 8
+    return bytes(buf)
 
 
 def _int(v: float, default: int = -1) -> int:
@@ -107,7 +118,7 @@ class MavlinkLink:
             self._next_due_us.pop(mid, None)
 
     def on_tick(self, t_us: int, snapshot: Callable[[], VehicleSnapshot],
-                built: dict[int, mav.MAVLink_message] | None = None) -> None:
+                built: dict[int, tuple[mav.MAVLink_message, bytes]] | None = None) -> None:
         """Send every stream that is due at sim time t_us (simulation thread).
 
         ``built`` caches this tick's messages across the vehicle's links; the due packets go out
@@ -134,10 +145,16 @@ class MavlinkLink:
                 iv = intervals[mid]
                 nxt = next_due.get(mid, t_us) + iv
                 next_due[mid] = nxt if nxt > t_us else t_us + iv  # no burst after a gap
-                msg = cache.get(mid)
-                if msg is None:
-                    msg = cache[mid] = BUILDERS[mid](snap, self.ctx)
-                buf = msg.pack(self._mav)
+                entry = cache.get(mid)
+                if entry is None:  # first link this tick: build and pack
+                    msg = BUILDERS[mid](snap, self.ctx)
+                    buf = msg.pack(self._mav)
+                    cache[mid] = (msg, buf)
+                else:  # same message on another link: only the sequence number differs
+                    buf = _with_seq(entry[1], self._mav.seq, entry[0].crc_extra)
+                    self._mav.seq = (self._mav.seq + 1) % 256
+                    self._mav.total_packets_sent += 1
+                    self._mav.total_bytes_sent += len(buf)
                 if len(out) + len(buf) > MAX_DATAGRAM:
                     self.endpoint.send(bytes(out))
                     out.clear()
