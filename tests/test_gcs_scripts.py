@@ -15,6 +15,11 @@ SCRIPTS = {
     "mavsdk_goto.py": ("mavsdk", "Back home and disarmed"),
     "pymavlink_arm_takeoff_land.py": ("pymavlink", "Landed and disarmed"),
     "pymavlink_param_dump.py": ("pymavlink", "MIS_TAKEOFF_ALT"),
+    "mavsdk_offboard_position_ned.py": ("mavsdk", "Stopping offboard"),
+    "mavsdk_offboard_velocity_body.py": ("mavsdk", "Right at 2 m/s"),
+    "mavsdk_offboard_attitude.py": ("mavsdk", "Yaw rate"),
+    "mavsdk_mission.py": ("mavsdk", "Landed at home"),
+    "pymavlink_mission_upload.py": ("pymavlink", "Cleared"),
 }
 
 

@@ -173,7 +173,7 @@ def test_unknown_duplicate_and_refused_commands():
         acks = [_ack(c, M.MAV_CMD_COMPONENT_ARM_DISARM), _ack(c, M.MAV_CMD_COMPONENT_ARM_DISARM)]
         assert [a.result for a in acks] == [M.MAV_RESULT_TEMPORARILY_REJECTED] * 2
         assert all(a.target_system == 255 and a.target_component == 190 for a in acks)
-        texts = _statustexts(c, 1.5)
+        texts = _statustexts(c, 3.0)
         assert sum("Disarming denied" in t for t in texts) == 1
         hb = c.recv_match(type="HEARTBEAT", blocking=True, timeout=3)
         assert hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED                # still armed

@@ -12,6 +12,7 @@ from enum import Enum
 
 import numpy as np
 
+from sitl.autopilot import mission as ms
 from sitl.autopilot.land_detector import LandDetector
 from sitl.autopilot.modes import (
     CommandResult, FlightMode, LandedState, Notice, Refusal, Severity,
@@ -24,6 +25,10 @@ from sitl.autopilot.setpoint import (
 from sitl.autopilot.trajectory import LineTrajectory, Limits, YawTrajectory
 from sitl.physics.model import VehicleModel
 from sitl.physics.state import POS, POS_D, VEL, YAW
+from sitl.sensors.geo import geodetic_to_ned
+
+ORIGIN_DEFAULT = (47.397742, 8.545594, 488.0)   # geodetic of the NED origin (PX4 SITL's home)
+MAX_INSTANT_ITEMS = 16   # mission items without motion processed in one tick (DO_JUMP loops)
 
 ARRIVED_RADIUS_M = 0.1  # takeoff complete once the vehicle is this close to the target
 
@@ -38,7 +43,8 @@ class Autopilot:
     """Commander + navigator of one vehicle.  Commands return a CommandResult."""
 
     def __init__(self, params: Parameters, model: VehicleModel, ground_d_m: float,
-                 home_ned_m: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+                 home_ned_m: Sequence[float] = (0.0, 0.0, 0.0),
+                 origin: tuple[float, float, float] = ORIGIN_DEFAULT) -> None:
         self.params = params
         self.model = model
         self.ground_d_m = ground_d_m          # NED down of the ground plane under the vehicle
@@ -61,6 +67,24 @@ class Autopilot:
         self._thrust_below_weight = True
         self._pending_takeoff_alt_m: float | None = None
         self._speed_xy: float | None = None
+        self.origin = origin                   # geodetic (lat, lon, alt AMSL) of NED (0, 0, 0)
+        # offboard: the latest external setpoint and whether its stream is alive (the links
+        # judge that on the client's wall clock; without links a setpoint is always alive)
+        self._offboard_sp: np.ndarray | None = None
+        self.offboard_alive = True
+        self.offboard_start_ok = True
+        # missions
+        self.plan = ms.Plan()
+        self.mission_seq = 0
+        self.mission_state = ms.MissionState.NO_MISSION
+        self.mission_reached: list[int] = []   # item seqs reached since the links last looked
+        self.mission_changed = True            # MISSION_CURRENT is due
+        self._plan_version = -1
+        self._item_started: int | None = None
+        self._item_arrived_at_s: float | None = None
+        self._mission_takeoff = False
+        self._jumps: dict[int, int] = {}
+        self._land_phase = False
 
     # ----------------------------------------------------------------- state the outside reads
     @property
@@ -88,6 +112,10 @@ class Autopilot:
 
     def _set_mode(self, mode: FlightMode) -> None:
         if mode is not self.mode:
+            if self.mode is FlightMode.MISSION and \
+                    self.mission_state is ms.MissionState.ACTIVE:
+                self.mission_state = ms.MissionState.PAUSED
+                self.mission_changed = True
             self.mode = mode
             self._notice(f"Mode: {mode.value}")
 
@@ -159,11 +187,224 @@ class Autopilot:
         if mode is FlightMode.RTL:
             return self.return_to_launch()
         if mode is FlightMode.MISSION:
-            return self._refuse(Refusal.TEMPORARILY_REJECTED, "Mission denied: no valid mission")
+            return self.start_mission()
         if mode is FlightMode.OFFBOARD:
-            return self._refuse(Refusal.TEMPORARILY_REJECTED,
-                                "Offboard denied: no offboard setpoint stream")
+            if self._offboard_sp is None or not (self.offboard_alive and self.offboard_start_ok):
+                return self._refuse(Refusal.TEMPORARILY_REJECTED,
+                                    "Offboard denied: no setpoint stream (>= 2 Hz) yet")
+            self._direct = self._offboard_sp
+            self._set_mode(FlightMode.OFFBOARD)
+            return CommandResult.ok()
         return self._refuse(Refusal.UNSUPPORTED, f"Mode {mode.value} not supported")
+
+    def offboard_setpoint(self, row: np.ndarray) -> None:
+        """An external (offboard) setpoint: proof of life in any mode, tracked in Offboard."""
+        self._offboard_sp = row
+        if self.mode is FlightMode.OFFBOARD:
+            self._direct = row
+
+    def set_offboard_signal(self, alive: bool, start_ok: bool) -> None:
+        """Links report whether the setpoint stream is alive (younger than COM_OF_LOSS_T) and
+        fit to start offboard (>= 2 Hz)."""
+        self.offboard_alive = alive
+        self.offboard_start_ok = start_ok
+
+    def _offboard_failsafe(self) -> None:
+        act = int(self.params["COM_OBL_RC_ACT"])
+        self._offboard_sp = None
+        self._direct = None
+        if act == 7:
+            self._notice("Failsafe: offboard signal lost, disarming", Severity.CRITICAL)
+            self._disarm("Disarmed by failsafe")
+        elif act == 6:
+            self._notice("Failsafe: offboard signal lost, terminating", Severity.CRITICAL)
+            self.terminate()
+        elif act == 3 and not self.landed:
+            self._notice("Failsafe: offboard signal lost, returning", Severity.CRITICAL)
+            self.return_to_launch()
+        elif act in (2, 4):
+            self._notice("Failsafe: offboard signal lost, landing", Severity.CRITICAL)
+            self.land()
+        else:  # 0 Position, 1 Altitude, 5 Hold: without RC all of them hold position
+            self._notice("Failsafe: offboard signal lost, holding position", Severity.CRITICAL)
+            self.hold()
+
+    # ------------------------------------------------------------------------- missions
+    def set_plan(self, mission_type: int, items: list[ms.MissionItem]) -> None:
+        """Replace the stored items of one mission type (0 mission, 1 fence, 2 rally)."""
+        self.plan.set(mission_type, items)
+        if mission_type == 0:
+            current = [k for k, it in enumerate(items) if it.current]
+            self.mission_seq = current[0] if current else 0
+            self._reset_mission_progress()
+
+    def _reset_mission_progress(self) -> None:
+        self.mission_state = (ms.MissionState.NOT_STARTED if self.plan.items[0]
+                              else ms.MissionState.NO_MISSION)
+        self._item_started = None
+        self._jumps.clear()
+        self.mission_changed = True
+        if self.mode is FlightMode.MISSION and not self.plan.items[0]:
+            self.hold()
+
+    def set_mission_current(self, seq: int) -> CommandResult:
+        """Continue the mission from item seq (MISSION_SET_CURRENT)."""
+        if not 0 <= seq < len(self.plan.items[0]):
+            return self._refuse(Refusal.DENIED, f"Mission: no item {seq}")
+        self.mission_seq = seq
+        self._item_started = None
+        if self.mission_state is ms.MissionState.COMPLETE:
+            self.mission_state = ms.MissionState.NOT_STARTED
+        self.mission_changed = True
+        return CommandResult.ok()
+
+    def start_mission(self) -> CommandResult:
+        """AUTO.MISSION: fly the stored mission from the current item (taking off first)."""
+        items = self.plan.items[0]
+        if not items:
+            return self._refuse(Refusal.TEMPORARILY_REJECTED, "Mission denied: no valid mission")
+        if self.mission_state is ms.MissionState.COMPLETE:
+            self.mission_seq = 0
+            self._jumps.clear()
+        self._item_started = None
+        self._mission_takeoff = self.armed and self.landed and \
+            items[self.mission_seq].command != ms.NAV_TAKEOFF
+        if self._mission_takeoff:
+            pos, _ = self._est_pos_vel()
+            alt = self.params["MIS_TAKEOFF_ALT"]
+            self._start_line(pos, np.zeros(3),
+                             np.array([pos[0], pos[1], self.home_ned_m[2] - alt]))
+        self.mission_state = ms.MissionState.ACTIVE
+        self.mission_changed = True
+        self._set_mode(FlightMode.MISSION)
+        return CommandResult.ok()
+
+    def _item_ned(self, it: ms.MissionItem) -> np.ndarray:
+        """NED target of a global-frame item (current position where lat/lon are 0)."""
+        pos, _ = self._est_pos_vel()
+        lat0, lon0, alt0 = self.origin
+        if it.x == 0 and it.y == 0:
+            n, e = pos[0], pos[1]
+        else:
+            n, e, _ = geodetic_to_ned(it.x * 1e-7, it.y * 1e-7, alt0, lat0, lon0, alt0)
+        if not math.isfinite(it.z):
+            d = pos[2]
+        elif it.frame in ms.RELATIVE_FRAMES:
+            d = self.home_ned_m[2] - it.z
+        else:
+            d = alt0 - it.z
+        return np.array([n, e, d])
+
+    def _mission_done(self) -> None:
+        self.mission_state = ms.MissionState.COMPLETE
+        self.mission_changed = True
+        self._notice("Mission finished")
+        if self.armed and not self.landed:
+            self.hold()
+
+    def _advance(self) -> None:
+        self.mission_reached.append(self.mission_seq)
+        self.mission_seq += 1
+        self._item_started = None
+        self.mission_changed = True
+
+    def _mission_tick(self, height_m: float) -> None:
+        """Run the current mission item (AUTO.MISSION)."""
+        items = self.plan.items[0]
+        if self._mission_takeoff:
+            if self._traj is not None and self._traj.arrived and self._est is not None and \
+                    abs(float(self._est[POS_D]) - self._traj.target_ned_m[2]) < ARRIVED_RADIUS_M:
+                self._mission_takeoff = False
+            return
+        for _ in range(MAX_INSTANT_ITEMS):
+            if self.mission_seq >= len(items):
+                if self.mission_state is not ms.MissionState.COMPLETE:
+                    self._mission_done()
+                return
+            it = items[self.mission_seq]
+            start = self._item_started != self.mission_seq
+            if start:
+                self._item_started = self.mission_seq
+                self._item_arrived_at_s = None
+                self.mission_changed = True
+            if not self._run_item(it, start, height_m):
+                return  # this item takes time: continue next tick
+
+    def _run_item(self, it: ms.MissionItem, start: bool, height_m: float) -> bool:
+        """Advance on it; True when it finished in this tick (the next one may start)."""
+        cmd = it.command
+        if cmd in ms.POSITION_COMMANDS or cmd == ms.NAV_DELAY:
+            if start:
+                pos, vel = self._est_pos_vel()
+                target = pos if cmd == ms.NAV_DELAY else self._item_ned(it)
+                if cmd == ms.NAV_TAKEOFF:
+                    target = np.array([pos[0], pos[1], target[2]])
+                from_pos = self._traj.pos_ned_m if self._traj is not None else pos
+                from_vel = self._traj.vel_ned_mps if self._traj is not None else vel
+                self._start_line(from_pos, from_vel, target)
+                if cmd == ms.NAV_WAYPOINT and math.isfinite(it.param4) and self._yaw is not None:
+                    self._yaw.set_target(math.radians(it.param4))
+            assert self._traj is not None and self._est is not None
+            if self._item_arrived_at_s is None:
+                err = self._est[POS] - self._traj.target_ned_m
+                radius = it.param2 if cmd == ms.NAV_WAYPOINT and it.param2 > 0 else \
+                    self.params["NAV_ACC_RAD"]
+                if cmd == ms.NAV_TAKEOFF:
+                    arrived = abs(err[2]) < 0.3 and self._traj.arrived
+                elif cmd == ms.NAV_DELAY:
+                    arrived = True
+                else:
+                    arrived = float(np.linalg.norm(err[:2])) < radius and abs(err[2]) < 1.0
+                if not arrived:
+                    return False
+                self._item_arrived_at_s = self._t_s
+            wait = 0.0
+            if cmd in (ms.NAV_WAYPOINT, ms.NAV_LOITER_TIME, ms.NAV_DELAY):
+                wait = it.param1 if math.isfinite(it.param1) and it.param1 > 0 else 0.0
+            if cmd == ms.NAV_LOITER_UNLIM:
+                if self.mission_seq not in self.mission_reached:
+                    self.mission_reached.append(self.mission_seq)
+                return False  # holds until the user moves the mission on
+            if self._t_s - self._item_arrived_at_s < wait:
+                return False
+            self._advance()
+            return True
+        if cmd == ms.NAV_LAND or cmd == ms.NAV_RETURN_TO_LAUNCH:
+            if start:
+                if cmd == ms.NAV_RETURN_TO_LAUNCH:
+                    self._begin_rtl()  # the RTL phases run inside the mission
+                else:
+                    self._enter_hold()
+                    if it.x or it.y:
+                        assert self._traj is not None
+                        target = self._item_ned(it)
+                        self._traj.set_target(np.array([target[0], target[1],
+                                                        self._traj.target_ned_m[2]]))
+                self._land_phase = cmd == ms.NAV_LAND and not (it.x or it.y)
+            if self.landed:
+                self._advance()
+                return True
+            return False
+        if cmd == ms.DO_CHANGE_SPEED:
+            if math.isfinite(it.param2) and it.param2 > 0:
+                self._speed_xy = min(it.param2, self.params["MPC_XY_VEL_MAX"])
+        elif cmd == ms.DO_JUMP:
+            target = int(it.param1)
+            left = self._jumps.get(self.mission_seq, int(it.param2))
+            if left != 0 and 0 <= target < len(self.plan.items[0]):
+                self._jumps[self.mission_seq] = left - 1 if left > 0 else left
+                self.mission_reached.append(self.mission_seq)
+                self.mission_seq = target
+                self._item_started = None
+                self.mission_changed = True
+                return True
+        elif cmd == ms.DO_SET_HOME:
+            if it.param1 > 0.5 or not (it.x or it.y):
+                self.set_home(None)
+            else:
+                self.set_home(self._item_ned(it))
+        self._advance()
+        return True
 
     def change_speed(self, speed_mps: float) -> CommandResult:
         """Set the horizontal speed of autonomous moves (DO_CHANGE_SPEED)."""
@@ -229,12 +470,15 @@ class Autopilot:
         """Climb to RTL_RETURN_ALT (or stay higher), fly home, land."""
         if not self.armed or self.landed:
             return self._refuse(Refusal.TEMPORARILY_REJECTED, "Return denied: not in air")
+        self._begin_rtl()
+        self._set_mode(FlightMode.RTL)
+        return CommandResult.ok()
+
+    def _begin_rtl(self) -> None:
         pos, vel = self._est_pos_vel()
         self._rtl_alt_d_m = min(pos[POS_D], self.home_ned_m[2] - self.params["RTL_RETURN_ALT"])
         self._rtl_phase = _RtlPhase.CLIMB
         self._start_line(pos, vel, np.array([pos[0], pos[1], self._rtl_alt_d_m]))
-        self._set_mode(FlightMode.RTL)
-        return CommandResult.ok()
 
     def set_direct(self, kind: SetpointKind, *, pos: Sequence[float] | None = None,
                    vel: Sequence[float] | None = None, acc: Sequence[float] | None = None,
@@ -335,16 +579,52 @@ class Autopilot:
         if not self.armed:
             sp[SP_KIND] = SetpointKind.OFF
             return
+        if self.mode is FlightMode.OFFBOARD and not self.offboard_alive:
+            self._offboard_failsafe()
         if self.mode is FlightMode.OFFBOARD and self._direct is not None:
             sp[: len(self._direct)] = self._direct
             return
-        if self.landed and self.mode is not FlightMode.TAKEOFF:
+        if self.mode is FlightMode.MISSION and self.mission_state is ms.MissionState.ACTIVE:
+            if not (self.landed and not self._mission_takeoff and self._item_started is None
+                    and self.mission_seq < len(self.plan.items[0])
+                    and self.plan.items[0][self.mission_seq].command != ms.NAV_TAKEOFF):
+                self._mission_tick(height)
+        if self.landed and self.mode is not FlightMode.TAKEOFF and not (
+                self.mode is FlightMode.MISSION and self.mission_state is ms.MissionState.ACTIVE
+                and (self._mission_takeoff or self._item_started is not None)):
             sp[SP_KIND] = SetpointKind.IDLE
             return
         self._navigate(dt_s, height, sp)
 
+    def _mission_item(self) -> ms.MissionItem | None:
+        items = self.plan.items[0]
+        if self.mission_state is not ms.MissionState.ACTIVE or self._item_started is None \
+                or not 0 <= self.mission_seq < len(items):
+            return None
+        return items[self.mission_seq]
+
+    def _mission_rtl(self) -> bool:
+        it = self._mission_item()
+        return it is not None and it.command == ms.NAV_RETURN_TO_LAUNCH
+
+    def _mission_landing(self) -> bool:
+        """A mission NAV_LAND descending (after reaching its lat/lon), or RTL's landing."""
+        it = self._mission_item()
+        if it is None:
+            return False
+        if it.command == ms.NAV_RETURN_TO_LAUNCH:
+            return self._rtl_phase is _RtlPhase.LAND
+        if it.command != ms.NAV_LAND:
+            return False
+        if not self._land_phase and self._traj is not None and self._traj.arrived:
+            self._land_phase = True
+        return self._land_phase
+
     def _auto_disarm(self) -> None:
         if not (self.armed and self.landed) or self.mode is FlightMode.TAKEOFF:
+            return
+        if self.mode is FlightMode.MISSION and self.mission_state is ms.MissionState.ACTIVE \
+                and (self._mission_takeoff or self._item_started is not None):
             return
         p = self.params
         if self._has_flown:
@@ -370,7 +650,8 @@ class Autopilot:
         sp[SP_YAW] = yaw.yaw_rad
         sp[SP_YAWRATE] = yaw.rate_radps
         descending = self.mode is FlightMode.LAND or (
-            self.mode is FlightMode.RTL and self._rtl_phase is _RtlPhase.LAND)
+            self.mode is FlightMode.RTL and self._rtl_phase is _RtlPhase.LAND) or (
+            self.mode is FlightMode.MISSION and self._mission_landing())
         if descending:
             sp[SP_POS.start + 2] = np.nan
             sp[SP_VEL.start + 2] = self._descent_speed(height_m)
@@ -379,7 +660,7 @@ class Autopilot:
                 abs(float(self._est[POS_D]) - traj.target_ned_m[2]) < ARRIVED_RADIUS_M:
             self._notice("Takeoff complete")
             self._set_mode(FlightMode.HOLD)
-        elif self.mode is FlightMode.RTL and traj.arrived:
+        elif (self.mode is FlightMode.RTL or self._mission_rtl()) and traj.arrived:
             if self._rtl_phase is _RtlPhase.CLIMB:
                 self._rtl_phase = _RtlPhase.RETURN
                 traj.set_target(np.array([self.home_ned_m[0], self.home_ned_m[1],

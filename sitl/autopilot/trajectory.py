@@ -65,6 +65,7 @@ class LineTrajectory:
         if dist < 1e-9:
             if not v.any():
                 self.acc_ned_mps2 = np.zeros(3)
+                self.pos_ned_m = self.target_ned_m.copy()  # close enough: on the target
                 return
             direction = -v / np.linalg.norm(v)
         else:

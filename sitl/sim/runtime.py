@@ -14,7 +14,10 @@ import time
 import traceback
 from queue import Empty, SimpleQueue
 
+from pymavlink.dialects.v20 import common as mav
+
 from sitl.links.mavlink.link import MavlinkLink
+from sitl.links.mavlink.messages import mission_current
 from sitl.sim.clock import Pacer
 from sitl.sim.simulation import Simulation
 
@@ -93,13 +96,27 @@ class Runtime:
                 return cache[0]
 
             ap = sim.autopilots[i]
+            alive, start_ok = False, False
+            for link in links:  # offboard liveness, judged on the clients' wall clock
+                a, s = link.offboard.state(ap.params["COM_OF_LOSS_T"])
+                alive, start_ok = alive or a, start_ok or s
+            ap.set_offboard_signal(alive, start_ok)
             notices = list(ap.events)
             ap.events.clear()
+            reached = list(ap.mission_reached)
+            ap.mission_reached.clear()
+            mission_changed = ap.mission_changed
+            ap.mission_changed = False
             built: dict = {}
             for link in links:
                 link.on_tick(sim.t_us, snapshot, built)
+                link.missions.tick()
                 for notice in notices:
                     link.statustext(notice)
+                for seq in reached:
+                    link.send(mav.MAVLink_mission_item_reached_message(seq))
+                if mission_changed or reached:
+                    link.send(mission_current(snapshot(), link.ctx))
 
     def run(self) -> None:
         """Run until stop() (blocks the calling thread, which becomes the simulation thread)."""

@@ -69,6 +69,7 @@ class Simulation:
         ground_d = np.array([max(0.0, float(ini.pos_ned_m[2])) for ini in initial])
         if ground:
             self.bodies.ground_d_m[:] = ground_d
+        self.home = home
         self.sensors = SensorSuite(n, noise, home, seed)
         self.estimator = TruthEstimator(n, noise, seed, STATE_DIM)
         self.autopilots = [self._new_autopilot(i) for i in range(n)]
@@ -86,7 +87,6 @@ class Simulation:
         self.ctrl_out = np.full((n, O_DIM), np.nan)
         for i, p in enumerate(params):
             p.subscribe(self._param_listener(i))
-        self.home = home
         self.battery = Battery(np.array([m.battery_cells for m in models]),
                                np.array([m.battery_capacity_mah for m in models]),
                                np.array([m.battery_resistance_ohm for m in models]))
@@ -98,8 +98,10 @@ class Simulation:
     def _new_autopilot(self, i: int) -> Autopilot:
         ini = self.initial[i]
         ground_d = max(0.0, float(ini.pos_ned_m[2]))
+        h = self.home
         ap = Autopilot(self.params[i], self.models[i], ground_d,
-                       home_ned_m=(ini.pos_ned_m[0], ini.pos_ned_m[1], ground_d))
+                       home_ned_m=(ini.pos_ned_m[0], ini.pos_ned_m[1], ground_d),
+                       origin=(h.latitude, h.longitude, h.altitude))
         if ini.armed_in_air:
             ap.start_in_air()
         return ap
@@ -187,7 +189,8 @@ class Simulation:
             ap.landed_state, ap.can_arm, home_ned.copy(), lat, lon, alt,
             b.voltage_v[i].item(), b.current_a[i].item(), b.consumed_mah[i].item(),
             min(1.0, max(0.0, 1.0 - b.consumed_mah[i].item() / b.capacity_mah[i].item())),
-            m.battery_cells, m.max_thrust_n)
+            m.battery_cells, m.max_thrust_n, ap.mission_seq, len(ap.plan.items[0]),
+            int(ap.mission_state))
 
     def run_until(self, t_us: int, step_hook: StepHook | None = None,
                   pacer: Pacer | None = None) -> None:

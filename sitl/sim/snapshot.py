@@ -50,3 +50,6 @@ class VehicleSnapshot(NamedTuple):
     battery_remaining: float      # 0..1
     battery_cells: int
     max_thrust_n: float
+    mission_seq: int
+    mission_total: int
+    mission_state: int           # MAVLink MISSION_STATE

@@ -23,6 +23,8 @@ from sitl.autopilot.parameters import ParamError, ParamType
 from sitl.links.mavlink import px4
 from sitl.links.mavlink.endpoints import Endpoint
 from sitl.links.mavlink.messages import BUILDERS, DEFAULT_RATES_HZ, LinkContext, LinkProfile, heartbeat
+from sitl.links.mavlink.missions import MissionService
+from sitl.links.mavlink.offboard import OffboardWatch, decode_attitude, decode_global, decode_local
 from sitl.links.mavlink.params import MAV_TYPE, ParamTable, decode_value
 from sitl.sensors.geo import geodetic_to_ned
 from sitl.sim.snapshot import VehicleSnapshot
@@ -86,6 +88,9 @@ class MavlinkLink:
         self._last_state: tuple[bool, FlightMode] | None = None
         self._recent: dict[tuple, tuple[float, int, tuple]] = {}
         self.params_table: ParamTable | None = None
+        self.missions = MissionService(self.send)
+        self.offboard = OffboardWatch()
+        self._offboard_complaints: set[str] = set()
         self.stats = {"rx": 0, "rx_bad": 0, "rx_ignored": 0, "tx": 0}
 
     # ------------------------------------------------------------------------------ sending
@@ -219,6 +224,36 @@ class MavlinkLink:
         elif kind in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
             if self._for_us(msg.target_system, msg.target_component):
                 self._param(msg, sim)
+        elif kind.startswith("MISSION_") and kind not in ("MISSION_ACK", "MISSION_CURRENT",
+                                                          "MISSION_ITEM_REACHED"):
+            if self._for_us(msg.target_system, msg.target_component):
+                self.missions.handle(msg, sim.autopilots[self.vehicle])
+        elif kind in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT",
+                      "SET_ATTITUDE_TARGET"):
+            if self._for_us(msg.target_system, msg.target_component):
+                self._setpoint(msg, sim)
+
+    def _setpoint(self, msg: mav.MAVLink_message, sim: "Simulation") -> None:
+        snap = self.last_snapshot or sim.snapshot(self.vehicle)
+        kind = msg.get_type()
+        if kind == "SET_POSITION_TARGET_LOCAL_NED":
+            row = decode_local(msg, snap)
+        elif kind == "SET_POSITION_TARGET_GLOBAL_INT":
+            row = decode_global(msg, snap, (self.ctx.home_lat_deg, self.ctx.home_lon_deg,
+                                            self.ctx.home_alt_m))
+        else:
+            row = decode_attitude(msg)
+        ap = sim.autopilots[self.vehicle]
+        if isinstance(row, str):
+            if row not in self._offboard_complaints:  # say it once, not 20 times a second
+                self._offboard_complaints.add(row)
+                ap.events.append(Notice(Severity.WARNING, f"Offboard {kind} ignored: {row}"))
+            return
+        self.offboard.seen()
+        ap.offboard_setpoint(row)
+        # judge the stream now: a mode switch queued right behind this setpoint must see it
+        alive, start_ok = self.offboard.state(ap.params["COM_OF_LOSS_T"])
+        ap.set_offboard_signal(ap.offboard_alive or alive, ap.offboard_start_ok or start_ok)
 
     def _ack(self, msg: mav.MAVLink_message, result: int) -> None:
         self.send(mav.MAVLink_command_ack_message(msg.command, result, 0, 0,
@@ -310,6 +345,16 @@ class MavlinkLink:
             return mav.MAV_RESULT_ACCEPTED if _int(p[0]) in BUILDERS else mav.MAV_RESULT_DENIED
         if c == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             return mav.MAV_RESULT_ACCEPTED
+        if c == mav.MAV_CMD_MISSION_START:
+            ap = sim.autopilots[self.vehicle]
+            first = _int(p[0], 0)
+            if ap.plan.items[0] and 0 < first < len(ap.plan.items[0]):
+                ap.set_mission_current(first)
+            return self._run(sim, cmds.SetMode(FlightMode.MISSION))
+        if c == mav.MAV_CMD_DO_SET_MISSION_CURRENT:
+            ap = sim.autopilots[self.vehicle]
+            res = ap.set_mission_current(_int(p[0]))
+            return mav.MAV_RESULT_ACCEPTED if res.accepted else mav.MAV_RESULT_DENIED
         if c == mav.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN:
             if _int(p[0]) == 1:
                 return self._run(sim, cmds.Reboot())

@@ -224,6 +224,12 @@ def autopilot_version(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message
         c.sysid - 1 + 1000, [0] * 18)
 
 
+def mission_current(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+    seq = min(s.mission_seq, max(0, s.mission_total - 1))
+    mode = 1 if s.mode is FlightMode.MISSION else 2
+    return mav.MAVLink_mission_current_message(seq, s.mission_total, s.mission_state, mode)
+
+
 Builder = Callable[[VehicleSnapshot, LinkContext], mav.MAVLink_message]
 
 BUILDERS: dict[int, Builder] = {
@@ -248,6 +254,7 @@ BUILDERS: dict[int, Builder] = {
     mav.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: actuator_output_status,
     mav.MAVLINK_MSG_ID_HOME_POSITION: home_position,
     mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
+    mav.MAVLINK_MSG_ID_MISSION_CURRENT: mission_current,
 }
 
 
@@ -271,6 +278,7 @@ DEFAULT_RATES_HZ: dict[LinkProfile, dict[int, float]] = {
         _M.MAVLINK_MSG_ID_VFR_HUD: 10.0, _M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 10.0,
         _M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 10.0, _M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 10.0,
         _M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0, _M.MAVLINK_MSG_ID_SCALED_PRESSURE: 1.0,
+        _M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
     },
     LinkProfile.NORMAL: {
         _M.MAVLINK_MSG_ID_ATTITUDE: 50.0, _M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0,
@@ -281,5 +289,6 @@ DEFAULT_RATES_HZ: dict[LinkProfile, dict[int, float]] = {
         _M.MAVLINK_MSG_ID_VFR_HUD: 4.0, _M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 50.0,
         _M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 50.0, _M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 50.0,
         _M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0, _M.MAVLINK_MSG_ID_SCALED_PRESSURE: 1.0,
+        _M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
     },
 }

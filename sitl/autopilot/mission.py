@@ -1,0 +1,99 @@
+"""Missions: the stored plan (items as uploaded) and its executor in AUTO.MISSION.
+
+Items are kept exactly as received (MISSION_ITEM_INT fields) so a download returns them
+byte-exact; the executor reads them through MAV_CMD semantics (PX4's navigator, simplified).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+# MAV_CMD ids the executor understands (the rest are stepped over, reported as reached)
+NAV_WAYPOINT = 16
+NAV_LOITER_UNLIM = 17
+NAV_LOITER_TIME = 19
+NAV_RETURN_TO_LAUNCH = 20
+NAV_LAND = 21
+NAV_TAKEOFF = 22
+NAV_DELAY = 93
+DO_JUMP = 177
+DO_CHANGE_SPEED = 178
+DO_SET_HOME = 179
+NAV_COMMANDS = {NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_RETURN_TO_LAUNCH, NAV_LAND,
+                NAV_TAKEOFF, NAV_DELAY}
+POSITION_COMMANDS = {NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_TAKEOFF}
+
+# MAV_FRAME values accepted for position items
+FRAME_GLOBAL = 0
+FRAME_MISSION = 2
+FRAME_GLOBAL_RELATIVE_ALT = 3
+FRAME_GLOBAL_INT = 5
+FRAME_GLOBAL_RELATIVE_ALT_INT = 6
+GLOBAL_FRAMES = {FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_INT,
+                 FRAME_GLOBAL_RELATIVE_ALT_INT}
+RELATIVE_FRAMES = {FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT}
+MAX_ITEMS = 500
+
+
+class MissionState(IntEnum):
+    """MAVLink MISSION_STATE."""
+
+    UNKNOWN = 0
+    NO_MISSION = 1
+    NOT_STARTED = 2
+    ACTIVE = 3
+    PAUSED = 4
+    COMPLETE = 5
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One MISSION_ITEM_INT as received (x, y: degE7 for global frames)."""
+
+    seq: int
+    frame: int
+    command: int
+    current: int
+    autocontinue: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int
+    y: int
+    z: float
+    mission_type: int = 0
+
+
+def validate_item(item: MissionItem) -> str | None:
+    """Why an item cannot be flown (None if it can): the MISSION_ACK error names."""
+    if item.command in POSITION_COMMANDS or (item.command == NAV_LAND and (item.x or item.y)):
+        if item.frame not in GLOBAL_FRAMES:
+            return "UNSUPPORTED_FRAME"
+        if not math.isfinite(item.z) and item.command != NAV_TAKEOFF:
+            return "INVALID_PARAM7"
+        if item.command != NAV_TAKEOFF or item.x or item.y:
+            if not -90e7 <= item.x <= 90e7:
+                return "INVALID_PARAM5_X"
+            if not -180e7 <= item.y <= 180e7:
+                return "INVALID_PARAM6_Y"
+    if item.command == DO_JUMP and not (math.isfinite(item.param1) and item.param1 >= 0):
+        return "INVALID_PARAM1"
+    for v in (item.param1, item.param2, item.param3, item.param4, item.z):
+        if math.isinf(v):
+            return "INVALID"
+    return None
+
+
+@dataclass
+class Plan:
+    """The stored plans of one vehicle, per mission type (0 mission, 1 fence, 2 rally)."""
+
+    items: dict[int, list[MissionItem]] = field(default_factory=lambda: {0: [], 1: [], 2: []})
+    version: int = 0   # bumps at every change, so executors restart
+
+    def set(self, mission_type: int, items: list[MissionItem]) -> None:
+        self.items[mission_type] = list(items)
+        self.version += 1
