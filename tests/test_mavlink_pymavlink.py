@@ -170,10 +170,16 @@ def test_unknown_duplicate_and_refused_commands():
         # the same COMMAND_LONG twice (a retry): two ACKs, acted on once (one STATUSTEXT)
         for _ in range(2):
             _long(c, M.MAV_CMD_COMPONENT_ARM_DISARM, 0)
-        acks = [_ack(c, M.MAV_CMD_COMPONENT_ARM_DISARM), _ack(c, M.MAV_CMD_COMPONENT_ARM_DISARM)]
+        acks, texts = [], []
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end:   # ACKs and STATUSTEXTs interleave: read both together
+            m = c.recv_match(type=["COMMAND_ACK", "STATUSTEXT"], blocking=True, timeout=0.2)
+            if m is not None and m.get_type() == "STATUSTEXT":
+                texts.append(m.text)
+            elif m is not None and m.command == M.MAV_CMD_COMPONENT_ARM_DISARM:
+                acks.append(m)
         assert [a.result for a in acks] == [M.MAV_RESULT_TEMPORARILY_REJECTED] * 2
         assert all(a.target_system == 255 and a.target_component == 190 for a in acks)
-        texts = _statustexts(c, 3.0)
         assert sum("Disarming denied" in t for t in texts) == 1
         hb = c.recv_match(type="HEARTBEAT", blocking=True, timeout=3)
         assert hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED                # still armed

@@ -85,6 +85,7 @@ class Autopilot:
         self._mission_takeoff = False
         self._jumps: dict[int, int] = {}
         self._land_phase = False
+        self._limits_cache: tuple | None = None
 
     # ----------------------------------------------------------------- state the outside reads
     @property
@@ -520,9 +521,11 @@ class Autopilot:
     def _limits(self, speed_xy: float | None = None) -> Limits:
         p = self.params
         up = p["MPC_TKO_SPEED"] if self.mode is FlightMode.TAKEOFF else p["MPC_Z_VEL_MAX_UP"]
-        return Limits(speed_xy=speed_xy or p["MPC_XY_CRUISE"], speed_up=up,
-                      speed_down=p["MPC_Z_VEL_MAX_DN"], acc_xy=p["MPC_ACC_HOR"],
-                      acc_up=p["MPC_ACC_UP_MAX"], acc_down=p["MPC_ACC_DOWN_MAX"])
+        key = (speed_xy or p["MPC_XY_CRUISE"], up, p["MPC_Z_VEL_MAX_DN"], p["MPC_ACC_HOR"],
+               p["MPC_ACC_UP_MAX"], p["MPC_ACC_DOWN_MAX"])
+        if self._limits_cache is None or self._limits_cache[0] != key:
+            self._limits_cache = (key, Limits(*key))
+        return self._limits_cache[1]
 
     def _start_line(self, pos: np.ndarray, vel: np.ndarray, target: np.ndarray) -> None:
         self._traj = LineTrajectory(pos, vel)
@@ -564,7 +567,8 @@ class Autopilot:
             self._traj = LineTrajectory(est[POS])
             self._yaw = YawTrajectory(float(est[YAW]))
         height = self.ground_d_m - float(est[POS_D])
-        speed = float(np.linalg.norm(est[VEL]))
+        speed = math.sqrt(float(est[VEL.start]) ** 2 + float(est[VEL.start + 1]) ** 2
+                          + float(est[VEL.start + 2]) ** 2)
         was_landed = self.landed
         weight = self.model.mass_kg * self.model.gravity_mps2
         below = not (thrust_n == thrust_n) or thrust_n < 0.9 * weight

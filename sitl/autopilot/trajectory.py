@@ -26,7 +26,7 @@ class Limits:
     acc_down: float
 
 
-def _scale_for(direction: np.ndarray, xy: float, up: float, down: float) -> float:
+def _scale_for(direction, xy: float, up: float, down: float) -> float:
     """Largest magnitude along direction whose horizontal/vertical parts respect the limits."""
     h = math.hypot(direction[0], direction[1])
     v = direction[2]
@@ -58,40 +58,47 @@ class LineTrajectory:
         return bool(np.all(self.pos_ned_m == self.target_ned_m) and not self.vel_ned_mps.any())
 
     def update(self, dt_s: float, lim: Limits) -> None:
-        """Advance the setpoint by dt_s."""
-        e = self.target_ned_m - self.pos_ned_m
-        dist = float(np.linalg.norm(e))
-        v = self.vel_ned_mps
+        """Advance the setpoint by dt_s (plain floats: this runs every control tick)."""
+        p, v, t = self.pos_ned_m, self.vel_ned_mps, self.target_ned_m
+        e0, e1, e2 = t[0] - p[0], t[1] - p[1], t[2] - p[2]
+        v0, v1, v2 = float(v[0]), float(v[1]), float(v[2])
+        dist = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        speed_now = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
         if dist < 1e-9:
-            if not v.any():
+            if speed_now == 0.0:
                 self.acc_ned_mps2 = np.zeros(3)
-                self.pos_ned_m = self.target_ned_m.copy()  # close enough: on the target
+                self.pos_ned_m = t.copy()  # close enough: on the target
                 return
-            direction = -v / np.linalg.norm(v)
+            direction = (-v0 / speed_now, -v1 / speed_now, -v2 / speed_now)
+            desired = (0.0, 0.0, 0.0)
+            amax = 0.0
         else:
-            direction = e / dist
-        vmax = _scale_for(direction, lim.speed_xy, lim.speed_up, lim.speed_down)
-        # braking decelerates against the direction of travel: its limit is the opposite one
-        amax = _scale_for(-direction, lim.acc_xy, lim.acc_up, lim.acc_down)
-        speed = min(vmax, math.sqrt(2.0 * amax * dist)) if dist >= 1e-9 else 0.0
-        desired = direction * speed if dist >= 1e-9 else np.zeros(3)
-        dv = desired - v
-        dvn = float(np.linalg.norm(dv))
-        dv_dir = dv / dvn if dvn > 0.0 else dv
-        step = min(dvn, _scale_for(dv_dir, lim.acc_xy, lim.acc_up, lim.acc_down) * dt_s) \
-            if dvn > 0.0 else 0.0
-        v = v + dv_dir * step
-        move = v * dt_s
-        if float(np.linalg.norm(move)) >= dist and float(np.dot(move, e)) >= 0.0 and \
-                float(np.linalg.norm(v)) <= amax * dt_s * 2.0 + 1e-9:
+            direction = (e0 / dist, e1 / dist, e2 / dist)
+            vmax = _scale_for(direction, lim.speed_xy, lim.speed_up, lim.speed_down)
+            # braking decelerates against the direction of travel: its limit is the opposite one
+            amax = _scale_for((-direction[0], -direction[1], -direction[2]), lim.acc_xy,
+                              lim.acc_up, lim.acc_down)
+            speed = min(vmax, math.sqrt(2.0 * amax * dist))
+            desired = (direction[0] * speed, direction[1] * speed, direction[2] * speed)
+        d0, d1, d2 = desired[0] - v0, desired[1] - v1, desired[2] - v2
+        dvn = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        if dvn > 0.0:
+            dv_dir = (d0 / dvn, d1 / dvn, d2 / dvn)
+            step = min(dvn, _scale_for(dv_dir, lim.acc_xy, lim.acc_up, lim.acc_down) * dt_s)
+            v0, v1, v2 = v0 + dv_dir[0] * step, v1 + dv_dir[1] * step, v2 + dv_dir[2] * step
+        m0, m1, m2 = v0 * dt_s, v1 * dt_s, v2 * dt_s
+        new_speed = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        if math.sqrt(m0 * m0 + m1 * m1 + m2 * m2) >= dist and \
+                m0 * e0 + m1 * e1 + m2 * e2 >= 0.0 and new_speed <= amax * dt_s * 2.0 + 1e-9:
             # close enough to stop on the target this tick
             self.acc_ned_mps2 = -self.vel_ned_mps / dt_s if dt_s > 0 else np.zeros(3)
-            self.pos_ned_m = self.target_ned_m.copy()
+            self.pos_ned_m = t.copy()
             self.vel_ned_mps = np.zeros(3)
             return
-        self.acc_ned_mps2 = (v - self.vel_ned_mps) / dt_s if dt_s > 0 else np.zeros(3)
-        self.pos_ned_m = self.pos_ned_m + move
-        self.vel_ned_mps = v
+        inv = 1.0 / dt_s if dt_s > 0 else 0.0
+        self.acc_ned_mps2 = np.array(((v0 - v[0]) * inv, (v1 - v[1]) * inv, (v2 - v[2]) * inv))
+        self.pos_ned_m = np.array((p[0] + m0, p[1] + m1, p[2] + m2))
+        self.vel_ned_mps = np.array((v0, v1, v2))
 
 
 class YawTrajectory:

@@ -82,6 +82,7 @@ class MavlinkLink:
         self._parsers: dict[Any, mav.MAVLink] = {}
         self.intervals_us: dict[int, int] = {}
         self._next_due_us: dict[int, int] = {}
+        self._earliest_due_us = 0
         self.restore_default_rates()
         self.last_snapshot: VehicleSnapshot | None = None
         self._last_hb_wall = 0.0
@@ -121,6 +122,7 @@ class MavlinkLink:
             else:
                 self.intervals_us.pop(mid, None)
             self._next_due_us.pop(mid, None)
+        self._earliest_due_us = 0
 
     def on_tick(self, t_us: int, snapshot: Callable[[], VehicleSnapshot],
                 built: dict[int, tuple[mav.MAVLink_message, bytes]] | None = None) -> None:
@@ -129,6 +131,8 @@ class MavlinkLink:
         ``built`` caches this tick's messages across the vehicle's links; the due packets go out
         together in as few datagrams as fit (MAVLink allows several packets per datagram).
         """
+        if t_us < self._earliest_due_us and self.last_snapshot is not None:
+            return  # nothing due yet (most ticks at low rates)
         intervals = self.intervals_us
         next_due = self._next_due_us
         due = [mid for mid in intervals if next_due.get(mid, t_us) <= t_us]
@@ -169,6 +173,7 @@ class MavlinkLink:
             self.stats["tx"] += len(due)
             if out:
                 self.endpoint.send(bytes(out))
+        self._earliest_due_us = min((next_due.get(m, t_us) for m in intervals), default=t_us)
 
     def heartbeat_floor(self) -> None:
         """Network thread: keep 1 Hz wall-clock heartbeats whatever the simulation does."""
@@ -380,6 +385,7 @@ class MavlinkLink:
     def _set_interval(self, msg_id: int, interval_us: float) -> int:
         if msg_id not in BUILDERS or interval_us != interval_us:
             return mav.MAV_RESULT_FAILED
+        self._earliest_due_us = 0
         if interval_us < 0:
             self.intervals_us.pop(msg_id, None)
             self._next_due_us.pop(msg_id, None)
