@@ -91,7 +91,7 @@ class LineTrajectory:
         if math.sqrt(m0 * m0 + m1 * m1 + m2 * m2) >= dist and \
                 m0 * e0 + m1 * e1 + m2 * e2 >= 0.0 and new_speed <= amax * dt_s * 2.0 + 1e-9:
             # close enough to stop on the target this tick
-            self.acc_ned_mps2 = -self.vel_ned_mps / dt_s if dt_s > 0 else np.zeros(3)
+            self.acc_ned_mps2 = np.zeros(3)  # a last tiny step: no feed-forward kick
             self.pos_ned_m = t.copy()
             self.vel_ned_mps = np.zeros(3)
             return
