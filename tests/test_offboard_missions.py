@@ -10,7 +10,6 @@ import sys
 import time
 
 os.environ["MAVLINK20"] = "1"
-from mavsdk.asyncio import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan  # noqa: E402
 from mavsdk.asyncio.plugins.offboard import (  # noqa: E402
     OffboardAsync, OffboardError, PositionNedYaw,

@@ -64,7 +64,6 @@ class Autopilot:
         self._landed_at_s = 0.0
         self._has_flown = False
         self._pending_air_start = False
-        self._thrust_below_weight = True
         self._pending_takeoff_alt_m: float | None = None
         self._speed_xy: float | None = None
         self.origin = origin                   # geodetic (lat, lon, alt AMSL) of NED (0, 0, 0)

@@ -10,7 +10,6 @@ from __future__ import annotations
 import selectors
 import sys
 import threading
-import time
 import traceback
 from queue import Empty, SimpleQueue
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from queue import SimpleQueue
@@ -45,7 +45,6 @@ class RunOptions:
     extra_links: tuple[EndpointSpec, ...] = ()
     log_dir: Path | None = None
     gcs_link: bool = True
-    extra: dict = field(default_factory=dict)
 
 
 def default_vehicle() -> VehicleConfig:
