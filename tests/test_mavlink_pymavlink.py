@@ -219,3 +219,15 @@ def test_tcp_link_for_mavproxy_style_clients_and_bad_link_strings():
     res = subprocess.run([sys.executable, "-m", "sitl", "run", "--link", "udp://:14540"],
                          capture_output=True, text=True, cwd=ROOT, timeout=30)
     assert res.returncode == 2 and "unknown link" in res.stderr
+
+
+def test_sequence_numbers_advance_per_packet():
+    with live_vehicle(speed_factor=1.0) as v:
+        c, _ = _connect(v.pymavlink_address)
+        seqs = []
+        while len(seqs) < 200:
+            m = c.recv_match(blocking=True, timeout=2)
+            assert m is not None
+            seqs.append(m.get_seq())
+        steps = [(b - a) % 256 for a, b in zip(seqs, seqs[1:])]
+        assert sum(s == 1 for s in steps) >= 0.95 * len(steps)   # one link, one counter

@@ -14,13 +14,13 @@ from collections.abc import Callable
 from queue import SimpleQueue
 from typing import TYPE_CHECKING, Any
 
-from fastcrc.crc16 import mcrf4xx
 from pymavlink.dialects.v20 import common as mav
 
 from sitl.autopilot import commands as cmds
 from sitl.autopilot.modes import CommandResult, FlightMode, Notice, Refusal, Severity
 from sitl.autopilot.parameters import ParamError, ParamType
 from sitl.links.mavlink import px4
+from sitl.links.mavlink.codec import Encoder
 from sitl.links.mavlink.endpoints import Endpoint
 from sitl.links.mavlink.messages import BUILDERS, DEFAULT_RATES_HZ, LinkContext, LinkProfile, heartbeat
 from sitl.links.mavlink.missions import MissionService
@@ -41,16 +41,6 @@ RESULT = {None: mav.MAV_RESULT_ACCEPTED,
           Refusal.DENIED: mav.MAV_RESULT_DENIED, Refusal.UNSUPPORTED: mav.MAV_RESULT_UNSUPPORTED}
 
 Execute = Callable[["Simulation", int, cmds.Command], CommandResult]
-
-
-def _with_seq(packet: bytes, seq: int, crc_extra: int) -> bytes:
-    """An unsigned MAVLink 2 packet with another sequence number (CRC recomputed)."""
-    buf = bytearray(packet)
-    buf[4] = seq
-    crc = mcrf4xx(bytes(buf[1:-2]) + bytes((crc_extra,)), 0xFFFF)
-    buf[-2] = crc & 0xFF
-    buf[-1] = crc >> 8
-    return bytes(buf)
 
 
 def _int(v: float, default: int = -1) -> int:
@@ -78,7 +68,7 @@ class MavlinkLink:
         self.execute = execute
         self.tlog = tlog
         self._lock = threading.Lock()
-        self._mav = mav.MAVLink(None, srcSystem=sysid, srcComponent=1)
+        self._mav = Encoder(sysid, 1)
         self._parsers: dict[Any, mav.MAVLink] = {}
         self.intervals_us: dict[int, int] = {}
         self._next_due_us: dict[int, int] = {}
@@ -97,7 +87,7 @@ class MavlinkLink:
     # ------------------------------------------------------------------------------ sending
     def send(self, msg: mav.MAVLink_message) -> None:
         with self._lock:
-            buf = msg.pack(self._mav)
+            buf = self._mav.encode(msg)
             self.endpoint.send(buf)
             self.stats["tx"] += 1
             if self.tlog is not None:
@@ -157,13 +147,10 @@ class MavlinkLink:
                 entry = cache.get(mid)
                 if entry is None:  # first link this tick: build and pack
                     msg = BUILDERS[mid](snap, self.ctx)
-                    buf = msg.pack(self._mav)
+                    buf = self._mav.encode(msg)
                     cache[mid] = (msg, buf)
                 else:  # same message on another link: only the sequence number differs
-                    buf = _with_seq(entry[1], self._mav.seq, entry[0].crc_extra)
-                    self._mav.seq = (self._mav.seq + 1) % 256
-                    self._mav.total_packets_sent += 1
-                    self._mav.total_bytes_sent += len(buf)
+                    buf = self._mav.resequence(entry[1], entry[0].crc_extra)
                 if len(out) + len(buf) > MAX_DATAGRAM:
                     self.endpoint.send(bytes(out))
                     out.clear()

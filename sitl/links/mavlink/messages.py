@@ -11,7 +11,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 
-import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
 from sitl.autopilot.modes import FlightMode
@@ -27,6 +26,8 @@ SENSORS = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCE
            | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mav.MAV_SYS_STATUS_SENSOR_BATTERY)
 PREARM = mav.MAV_SYS_STATUS_PREARM_CHECK
 UINT16_UNKNOWN = 65535
+_NAN21 = [math.nan] * 21          # unknown covariances
+_TARGET_IGNORE_BITS = (1, 2, 4, 8, 16, 32, 64, 128, 256, 1024, 2048)
 
 
 @dataclass
@@ -48,7 +49,7 @@ def _ms(s: VehicleSnapshot) -> int:
 
 
 def _geo(s: VehicleSnapshot, c: LinkContext) -> tuple[float, float, float]:
-    n, e, d = s.estimate[POS]
+    n, e, d = s.estimate[POS].tolist()
     return ned_to_geodetic(n, e, d, c.home_lat_deg, c.home_lon_deg, c.home_alt_m)
 
 
@@ -78,26 +79,26 @@ def gps_raw_int(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
 
 
 def attitude(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
-    r, p, y = s.estimate[EULER]
-    wx, wy, wz = s.estimate[OMEGA]
+    r, p, y = s.estimate[EULER].tolist()
+    wx, wy, wz = s.estimate[OMEGA].tolist()
     return mav.MAVLink_attitude_message(_ms(s), r, p, math.remainder(y, 2.0 * math.pi), wx, wy, wz)
 
 
 def attitude_quaternion(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
-    w, x, y, z = s.estimate[QUAT]
-    wx, wy, wz = s.estimate[OMEGA]
+    w, x, y, z = s.estimate[QUAT].tolist()
+    wx, wy, wz = s.estimate[OMEGA].tolist()
     return mav.MAVLink_attitude_quaternion_message(_ms(s), w, x, y, z, wx, wy, wz, [0.0] * 4)
 
 
 def local_position_ned(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
-    x, y, z = s.estimate[POS]
-    vx, vy, vz = s.estimate[VEL]
+    x, y, z = s.estimate[POS].tolist()
+    vx, vy, vz = s.estimate[VEL].tolist()
     return mav.MAVLink_local_position_ned_message(_ms(s), x, y, z, vx, vy, vz)
 
 
 def global_position_int(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
     lat, lon, alt = _geo(s, c)
-    vx, vy, vz = s.estimate[VEL]
+    vx, vy, vz = s.estimate[VEL].tolist()
     hdg = int(round(math.degrees(s.estimate[YAW]) % 360.0 * 100)) % 36000
     return mav.MAVLink_global_position_int_message(
         _ms(s), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
@@ -105,20 +106,19 @@ def global_position_int(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_messa
 
 
 def odometry(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
-    x, y, z = s.estimate[POS]
-    q = s.estimate[QUAT]
-    w_, qx, qy, qz = q
-    # velocity in the body frame (child frame FRD), as PX4 sends it
-    v = s.estimate[VEL]
-    r = np.array([[1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - w_ * qz), 2 * (qx * qz + w_ * qy)],
-                  [2 * (qx * qy + w_ * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - w_ * qx)],
-                  [2 * (qx * qz - w_ * qy), 2 * (qy * qz + w_ * qx), 1 - 2 * (qx * qx + qy * qy)]])
-    vb = r.T @ v
-    wx, wy, wz = s.estimate[OMEGA]
-    nan21 = [math.nan] * 21
+    x, y, z = s.estimate[POS].tolist()
+    w, qx, qy, qz = q = s.estimate[QUAT].tolist()
+    vn, ve, vd = s.estimate[VEL].tolist()
+    # velocity in the body frame (child frame FRD), as PX4 sends it: R^T v
+    vb = (
+        (1 - 2 * (qy * qy + qz * qz)) * vn + 2 * (qx * qy + w * qz) * ve + 2 * (qx * qz - w * qy) * vd,
+        2 * (qx * qy - w * qz) * vn + (1 - 2 * (qx * qx + qz * qz)) * ve + 2 * (qy * qz + w * qx) * vd,
+        2 * (qx * qz + w * qy) * vn + 2 * (qy * qz - w * qx) * ve + (1 - 2 * (qx * qx + qy * qy)) * vd,
+    )
+    wx, wy, wz = s.estimate[OMEGA].tolist()
     return mav.MAVLink_odometry_message(
-        s.t_us, mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_BODY_FRD, x, y, z, list(q), *vb, wx, wy,
-        wz, nan21, nan21, 0, mav.MAV_ESTIMATOR_TYPE_NAIVE, 100)
+        s.t_us, mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_BODY_FRD, x, y, z, q, *vb, wx, wy,
+        wz, _NAN21, _NAN21, 0, mav.MAV_ESTIMATOR_TYPE_NAIVE, 100)
 
 
 def highres_imu(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
@@ -181,14 +181,14 @@ def attitude_target(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
 
 def position_target_local_ned(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
     sp = s.setpoint
-    vals = [*sp[SP_POS], *sp[SP_VEL], *sp[SP_ACC], sp[SP_YAW], sp[SP_YAWRATE]]
+    vals = sp[SP_POS].tolist() + sp[SP_VEL].tolist() + sp[SP_ACC].tolist() + \
+        [float(sp[SP_YAW]), float(sp[SP_YAWRATE])]
     mask = 0
-    bits = (1, 2, 4, 8, 16, 32, 64, 128, 256, 1024, 2048)
-    for bit, v in zip(bits, vals):
-        if math.isnan(v):
+    for bit, v in zip(_TARGET_IGNORE_BITS, vals):
+        if v != v:  # NaN: not controlled
             mask |= bit
     return mav.MAVLink_position_target_local_ned_message(_ms(s), mav.MAV_FRAME_LOCAL_NED, mask,
-                                                         *[float(v) for v in vals])
+                                                         *vals)
 
 
 def _pwm(s: VehicleSnapshot, c: LinkContext) -> list[int]:

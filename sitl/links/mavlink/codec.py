@@ -1,0 +1,63 @@
+"""MAVLink 2 encoding for the links: pymavlink's messages, packed on a fast path.
+
+pymavlink's generated ``pack()`` builds the payload with one struct call and hands it to
+``MAVLink_message._pack``, which spends most of its ~3 us on header objects and a pure-Python
+CRC.  Encoders made here pack unsigned MAVLink 2 frames with one struct call and fastcrc instead
+(same bytes; signed or MAVLink 1 frames still take pymavlink's own path), and advance the
+sequence number per packet as ``MAVLink.send`` would.
+"""
+
+from __future__ import annotations
+
+import struct
+
+from fastcrc.crc16 import mcrf4xx
+from pymavlink.dialects.v20 import common as mav
+
+_HEADER = struct.Struct("<BBBBBBBHB")
+_original_pack = mav.MAVLink_message._pack
+
+
+def _fast_pack(self, mavobj, crc_extra, payload, force_mavlink1=False):
+    if force_mavlink1 or not getattr(mavobj, "sitl_fast", False) or mavobj.signing.sign_outgoing:
+        return _original_pack(self, mavobj, crc_extra, payload, force_mavlink1)
+    payload = payload.rstrip(b"\0") or payload[:1]   # MAVLink 2 trims trailing zeros
+    mid = self._header.msgId
+    frame = _HEADER.pack(0xFD, len(payload), 0, 0, mavobj.seq, mavobj.srcSystem,
+                         mavobj.srcComponent, mid & 0xFFFF, mid >> 16) + payload
+    crc = mcrf4xx(frame[1:] + bytes((crc_extra,)), 0xFFFF)
+    self._payload = payload
+    self._crc = crc
+    self._msgbuf = bytearray(frame + crc.to_bytes(2, "little"))
+    return bytes(self._msgbuf)
+
+
+mav.MAVLink_message._pack = _fast_pack  # only encoders with sitl_fast take the fast path
+
+
+class Encoder(mav.MAVLink):
+    """A MAVLink 2 encoder for one link: ``encode(msg)`` returns the packet, seq advanced."""
+
+    sitl_fast = True
+
+    def __init__(self, sysid: int, compid: int) -> None:
+        super().__init__(None, srcSystem=sysid, srcComponent=compid)
+
+    def encode(self, msg: mav.MAVLink_message) -> bytes:
+        buf = msg.pack(self)
+        self.seq = (self.seq + 1) % 256
+        self.total_packets_sent += 1
+        self.total_bytes_sent += len(buf)
+        return buf
+
+    def resequence(self, packet: bytes, crc_extra: int) -> bytes:
+        """The same unsigned packet with this encoder's next sequence number."""
+        buf = bytearray(packet)
+        buf[4] = self.seq
+        crc = mcrf4xx(bytes(buf[1:-2]) + bytes((crc_extra,)), 0xFFFF)
+        buf[-2] = crc & 0xFF
+        buf[-1] = crc >> 8
+        self.seq = (self.seq + 1) % 256
+        self.total_packets_sent += 1
+        self.total_bytes_sent += len(buf)
+        return bytes(buf)
