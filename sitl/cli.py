@@ -26,6 +26,10 @@ def _build_parser() -> argparse.ArgumentParser:
                      help="override the scenario's [run] integrator")
     sim.add_argument("--speed-factor", type=_positive_float, metavar="X",
                      help="closed loop: run paced at X times real time instead of free run")
+    chk = sub.add_parser(
+        "check-config", help="validate a vehicle or scenario file and print its resolved values",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    chk.add_argument("file", help="vehicle or scenario TOML file")
     run = sub.add_parser(
         "run", help="fly one vehicle with PX4-style MAVLink links (MAVSDK, pymavlink, QGC)",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -171,8 +175,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_simulate(args)
         if args.command == "run":
             return _cmd_run(args, parser)
+        if args.command == "check-config":
+            from sitl.config.report import describe
+
+            print("\n".join(describe(args.file)))
+            return 0
     except ConfigError as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)
+        if args.command == "check-config":
+            print("hint: the README's 'Scenario files' and 'Vehicle files' sections list every "
+                  "key", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

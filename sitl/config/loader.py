@@ -198,7 +198,7 @@ def _validate(model: type[M], data: dict[str, Any], path: Path) -> M:
         raise ConfigError(str(path), key, problem) from None
 
 
-def _read_toml(path: Path) -> dict[str, Any]:
+def read_toml(path: Path) -> dict[str, Any]:
     try:
         with open(path, "rb") as fh:
             return tomllib.load(fh)
@@ -213,13 +213,13 @@ def _read_toml(path: Path) -> dict[str, Any]:
 def load_vehicle(path: str | Path) -> VehicleConfig:
     """Load and validate a vehicle file."""
     p = Path(path)
-    return _validate(VehicleConfig, _read_toml(p), p)
+    return _validate(VehicleConfig, read_toml(p), p)
 
 
 def load_scenario(path: str | Path) -> Scenario:
     """Load and validate a scenario file and the vehicle file it names (relative to it)."""
     p = Path(path)
-    cfg = _validate(ScenarioConfig, _read_toml(p), p)
+    cfg = _validate(ScenarioConfig, read_toml(p), p)
     vehicle_path = (p.parent / cfg.vehicle).resolve() if not Path(cfg.vehicle).is_absolute() \
         else Path(cfg.vehicle)
     if not vehicle_path.exists():

@@ -1,0 +1,69 @@
+"""The CLI explains itself, check-config reports, and every command the README shows exists."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+import pytest
+
+from flight_helpers import ROOT
+
+CONFIGS = sorted((ROOT / "configs").rglob("*.toml"))
+
+
+def _sitl(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "sitl", *args], capture_output=True, text=True,
+                          cwd=ROOT, timeout=60)
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)
+def test_check_config_prints_resolved_values_of_every_shipped_config(path):
+    res = _sitl("check-config", str(path))
+    assert res.returncode == 0, res.stderr
+    assert "valid" in res.stdout and "kg" in res.stdout and "hover" in res.stdout
+
+
+def test_check_config_on_a_broken_file_is_one_error_and_a_hint(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('mass = 1.4\ninertia = [0.02, 0.02]\n[rotors]\nlayout = "x"\n'
+                   'arm_length = 0.2\nthrust_coefficient = 1e-5\ntorque_coefficient = 1e-7\n')
+    res = _sitl("check-config", str(bad))
+    assert res.returncode == 2 and res.stdout == ""
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 2 and "inertia" in lines[0] and str(bad) in lines[0]
+    assert lines[1].startswith("hint:") and "Traceback" not in res.stderr
+
+
+def _readme_commands() -> list[list[str]]:
+    text = (ROOT / "README.md").read_text() + (ROOT / "gcs_scripts" / "README.md").read_text()
+    found = []
+    for line in re.findall(r"^(?:\$ )?(sitl [^\n#`|]*)", text, flags=re.M):
+        found.append(line.split())
+    for snippet in re.findall(r"`(sitl [^`]*)`", text):
+        found.append(snippet.split())
+    return found
+
+
+def test_every_readme_command_exists_in_the_cli_help():
+    commands = _readme_commands()
+    assert len(commands) >= 8
+    helps: dict[str, str] = {}
+    for words in commands:
+        sub = words[1]
+        if sub.startswith("-"):
+            continue
+        if sub not in helps:
+            res = _sitl(sub, "--help")
+            assert res.returncode == 0, f"README shows 'sitl {sub}', which the CLI lacks"
+            helps[sub] = res.stdout
+        for option in (w.split("=")[0] for w in words[2:] if w.startswith("--")):
+            assert option in helps[sub], f"README shows {option} for sitl {sub}"
+
+
+def test_help_lists_options_with_defaults_and_version():
+    res = _sitl("run", "--help")
+    assert "--speed-factor" in res.stdout and "(default: 1.0)" in res.stdout
+    assert _sitl("--version").stdout.startswith("sitl ")
+    assert "check-config" in _sitl("--help").stdout
