@@ -26,6 +26,11 @@ def _build_parser() -> argparse.ArgumentParser:
                      help="override the scenario's [run] integrator")
     sim.add_argument("--speed-factor", type=_positive_float, metavar="X",
                      help="closed loop: run paced at X times real time instead of free run")
+    plot = sub.add_parser(
+        "plot", help="draw a flight log (.tlog from sitl run --log, or a sitl simulate CSV)",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    plot.add_argument("log", help="a .tlog or a .csv")
+    plot.add_argument("--out", metavar="FILE.png", help="the picture (default: LOG with .png)")
     chk = sub.add_parser(
         "check-config", help="validate a vehicle or scenario file and print its resolved values",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -113,9 +118,18 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         write_csv(args.out, columns, rows)
         print(f"wrote {len(rows)} rows to {args.out}")
     if args.plot:
-        from sitl.output.plot import plot_columns
+        import tempfile
+        from pathlib import Path
 
-        plot_columns(args.plot, columns, rows, title=scenario.path.name)
+        from sitl.output.csvlog import write_csv as _write
+        from sitl.output.flightlog import from_csv
+        from sitl.output.plot import plot_flight
+
+        csv_path = args.out
+        if not csv_path:  # the picture is drawn from the same CSV a user would get
+            csv_path = str(Path(tempfile.mkdtemp()) / "run.csv")
+            _write(csv_path, columns, rows)
+        plot_flight(from_csv(csv_path), args.plot, title=scenario.path.name)
         print(f"wrote plot to {args.plot}")
     if not args.out:
         final = rows[-1]
@@ -175,6 +189,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_simulate(args)
         if args.command == "run":
             return _cmd_run(args, parser)
+        if args.command == "plot":
+            from pathlib import Path
+
+            from sitl.output.flightlog import load_flight
+            from sitl.output.plot import plot_flight
+
+            out = args.out or str(Path(args.log).with_suffix(".png"))
+            try:
+                plot_flight(load_flight(args.log), out)
+            except (OSError, ValueError) as exc:
+                print(f"sitl: error: {exc}", file=sys.stderr)
+                return 2
+            print(f"wrote plot to {out}")
+            return 0
         if args.command == "check-config":
             from sitl.config.report import describe
 
@@ -182,6 +210,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
     except ConfigError as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)
+        if args.command == "plot":
+            from pathlib import Path
+
+            from sitl.output.flightlog import load_flight
+            from sitl.output.plot import plot_flight
+
+            out = args.out or str(Path(args.log).with_suffix(".png"))
+            try:
+                plot_flight(load_flight(args.log), out)
+            except (OSError, ValueError) as exc:
+                print(f"sitl: error: {exc}", file=sys.stderr)
+                return 2
+            print(f"wrote plot to {out}")
+            return 0
         if args.command == "check-config":
             print("hint: the README's 'Scenario files' and 'Vehicle files' sections list every "
                   "key", file=sys.stderr)
