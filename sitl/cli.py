@@ -31,6 +31,8 @@ def _build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     plot.add_argument("log", help="a .tlog or a .csv")
     plot.add_argument("--out", metavar="FILE.png", help="the picture (default: LOG with .png)")
+    sub.add_parser("params", help="print the parameter reference (Markdown)",
+                   formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     chk = sub.add_parser(
         "check-config", help="validate a vehicle or scenario file and print its resolved values",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -111,7 +113,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         from sitl.sim.clock import ClockKind, Pacer
 
         pacer = Pacer(ClockKind.REAL_TIME, args.speed_factor)
-    columns, rows, events = simulate_scenario(scenario, integrator, pacer)
+    from sitl.output.progress import Progress
+
+    columns, rows, events = simulate_scenario(scenario, integrator, pacer,
+                                              Progress(scenario.path.name))
     for t_s, text in events:
         print(f"[{t_s:8.3f} s] {text}")
     if args.out:
@@ -202,6 +207,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"sitl: error: {exc}", file=sys.stderr)
                 return 2
             print(f"wrote plot to {out}")
+            return 0
+        if args.command == "params":
+            from sitl.autopilot.param_doc import parameter_reference
+
+            sys.stdout.write(parameter_reference())
             return 0
         if args.command == "check-config":
             from sitl.config.report import describe

@@ -67,3 +67,29 @@ def test_help_lists_options_with_defaults_and_version():
     assert "--speed-factor" in res.stdout and "(default: 1.0)" in res.stdout
     assert _sitl("--version").stdout.startswith("sitl ")
     assert "check-config" in _sitl("--help").stdout
+
+
+def test_parameter_reference_is_generated_from_the_definitions():
+    from sitl.autopilot.param_doc import parameter_reference
+    from sitl.autopilot.parameters import definitions
+
+    text = (ROOT / "docs" / "parameters.md").read_text()
+    assert text == parameter_reference(), "docs/parameters.md is stale: sitl params > it"
+    for name in definitions():
+        assert f"`{name}`" in text
+
+
+def test_progress_bar_on_a_terminal_only():
+    import os
+    import pty
+
+    leader, follower = pty.openpty()
+    scenario = str(ROOT / "configs" / "scenarios" / "seed_hover.toml")
+    proc = subprocess.run([sys.executable, "-m", "sitl", "simulate", scenario],
+                          stdout=subprocess.PIPE, stderr=follower, cwd=ROOT, timeout=60)
+    os.close(follower)
+    shown = os.read(leader, 65536).decode()
+    os.close(leader)
+    assert proc.returncode == 0 and "100.0 %" in shown and "[" in shown
+    quiet = _sitl("simulate", scenario)            # stderr is a pipe: no progress bar
+    assert quiet.returncode == 0 and quiet.stderr == ""

@@ -62,3 +62,51 @@ def test_plugin_flies_a_mission_and_reports_the_tlog_of_a_failure(pytester):
     import os
 
     assert os.path.getsize(path) > 1000      # the failing test's vehicle really logged
+
+
+SHARED_TESTS = '''
+import os, struct, time
+os.environ["MAVLINK20"] = "1"
+from pymavlink import mavutil
+M = mavutil.mavlink
+
+
+def _conn(v):
+    c = mavutil.mavlink_connection(v.pymavlink_address, source_system=255, source_component=190)
+    assert c.wait_heartbeat(timeout=10)
+    return c
+
+
+def test_a_changes_things(sitl_vehicle):
+    c = _conn(sitl_vehicle)
+    c.mav.param_set_send(1, 1, b"MIS_TAKEOFF_ALT", 7.0, M.MAV_PARAM_TYPE_REAL32)
+    assert c.recv_match(type="PARAM_VALUE", blocking=True, timeout=3).param_value == 7.0
+    c.mav.command_long_send(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+    c.mav.command_long_send(1, 1, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, float("nan"),
+                            float("nan"), float("nan"), float("nan"))
+    end = time.monotonic() + 20
+    while time.monotonic() < end:
+        m = c.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=1)
+        if m and m.relative_alt > 3000:
+            break
+    assert m.relative_alt > 3000
+    c.close()
+
+
+def test_b_starts_fresh(sitl_vehicle):
+    c = _conn(sitl_vehicle)
+    c.mav.param_request_read_send(1, 1, b"MIS_TAKEOFF_ALT", -1)
+    assert c.recv_match(type="PARAM_VALUE", blocking=True, timeout=3).param_value == 2.5
+    hb = c.recv_match(type="HEARTBEAT", blocking=True, timeout=3)
+    assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+    pos = c.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=3)
+    assert abs(pos.relative_alt) < 100
+    c.close()
+'''
+
+
+def test_shared_vehicle_is_reset_between_tests(pytester):
+    pytester.makepyfile(test_shared=SHARED_TESTS)
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "--sitl-shared",
+                                           "--sitl-speed-factor", "5")
+    result.assert_outcomes(passed=2)

@@ -93,6 +93,12 @@ class Parameters:
             listener(name, v)
         return v
 
+    def reset(self, keep: tuple[str, ...] = ()) -> None:
+        """Every parameter back to its default (except those named in keep)."""
+        for name, d in self._defs.items():
+            if name not in keep and self._values[name] != d.default:
+                self.set(name, d.default)
+
     def subscribe(self, listener: Callable[[str, float], None]) -> None:
         """Call listener(name, value) after every accepted set."""
         self._listeners.append(listener)

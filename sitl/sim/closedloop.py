@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -85,7 +86,8 @@ def apply_disturbances(sim: Simulation, scenario: Scenario) -> None:
 
 
 def run_closed_loop(scenario: Scenario, integrator: Integrator | None = None,
-                    pacer: Pacer | None = None) -> ClosedLoopResult:
+                    pacer: Pacer | None = None,
+                    progress: Callable[[float], None] | None = None) -> ClosedLoopResult:
     """Fly the scenario's setpoint timeline; one CSV row per physics step, t = 0 included.
 
     Free run unless a pacer is given (real time with a speed factor)."""
@@ -134,6 +136,8 @@ def run_closed_loop(scenario: Scenario, integrator: Integrator | None = None,
         sim.control_tick(hook)
         if pacer is not None:
             pacer.wait(sim.t_us)
+        if progress is not None:
+            progress(sim.t_us / end_us)
         for notice in ap.events:
             events.append((sim.t_s, notice.text))
         ap.events.clear()

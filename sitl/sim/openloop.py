@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from sitl.config.loader import Scenario
@@ -17,8 +19,11 @@ def state_row(t_s: float, x: np.ndarray) -> np.ndarray:
     return np.concatenate(([t_s], x[POS], x[VEL], x[EULER], x[OMEGA]))
 
 
-def run_open_loop(scenario: Scenario, integrator: Integrator | None = None) -> np.ndarray:
-    """Run the scenario with its constant rotor speeds; (steps + 1, 13) rows, t = 0 first."""
+def run_open_loop(scenario: Scenario, integrator: Integrator | None = None,
+                  progress: Callable[[float], None] | None = None) -> np.ndarray:
+    """Run the scenario with its constant rotor speeds; (steps + 1, 13) rows, t = 0 first.
+
+    progress(fraction) is called now and then (e.g. a terminal progress bar)."""
     cfg = scenario.config
     assert cfg.input is not None
     model = build_vehicle_model(scenario.vehicle)
@@ -39,4 +44,6 @@ def run_open_loop(scenario: Scenario, integrator: Integrator | None = None) -> n
     for k in range(1, n + 1):
         bodies.step(dt, 1)
         rows[k] = state_row(k * dt, bodies.state[0])
+        if progress is not None and (k % 1000 == 0 or k == n):
+            progress(k / n)
     return rows

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from sitl.config.loader import Scenario
@@ -11,13 +13,14 @@ from sitl.sim.openloop import CSV_COLUMNS, run_open_loop
 
 
 def simulate_scenario(scenario: Scenario, integrator: Integrator | None = None,
-                      pacer: Pacer | None = None) -> tuple[list[str], np.ndarray, list[tuple[float, str]]]:
+                      pacer: Pacer | None = None,
+                      progress: Callable[[float], None] | None = None) -> tuple[list[str], np.ndarray, list[tuple[float, str]]]:
     """Run a scenario without any network: (CSV columns, rows, autopilot notices (t_s, text)).
 
     The open-loop case always runs free; a pacer paces the closed loop."""
     if scenario.config.input is not None:
-        return list(CSV_COLUMNS), run_open_loop(scenario, integrator), []
+        return list(CSV_COLUMNS), run_open_loop(scenario, integrator, progress), []
     from sitl.sim.closedloop import run_closed_loop
 
-    result = run_closed_loop(scenario, integrator, pacer)
+    result = run_closed_loop(scenario, integrator, pacer, progress)
     return result.columns, result.rows, result.events

@@ -5,7 +5,8 @@
 
 Every test gets a fresh vehicle on free ports, stopped afterwards even when the test fails;
 a failing test's report names the vehicle's .tlog.  Options: ``--sitl-speed-factor X``,
-``--sitl-scenario FILE``.
+``--sitl-scenario FILE``, ``--sitl-shared`` (one vehicle for the session, reset between tests:
+forced disarm, parameters to defaults, reboot to the start state — no process start per test).
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from sitl.testing.vehicle import LiveVehicle, live_vehicle
+from sitl.testing.reset import VehicleReset
+from sitl.testing.vehicle import LiveVehicle, free_udp_ports, live_vehicle
 
 _TLOG_KEY = pytest.StashKey[str]()
 
@@ -26,18 +28,44 @@ def pytest_addoption(parser: pytest.Parser) -> None:
                     help="speed factor of the sitl_vehicle fixture's vehicle (default 5)")
     group.addoption("--sitl-scenario", default=None,
                     help="scenario TOML for the sitl_vehicle fixture (default: seed X vehicle)")
+    group.addoption("--sitl-shared", action="store_true",
+                    help="one vehicle for the whole session, reset between tests")
+
+
+def _start(cfg: pytest.Config, log_dir: Path, *extra: str):
+    scenario = cfg.getoption("sitl_scenario")
+    args = (["--config", str(Path(scenario).resolve())] if scenario else []) + list(extra)
+    return live_vehicle(*args, speed_factor=cfg.getoption("sitl_speed_factor"), log_dir=log_dir)
+
+
+@pytest.fixture(scope="session")
+def _sitl_shared_vehicle(request: pytest.FixtureRequest,
+                         tmp_path_factory: pytest.TempPathFactory
+                         ) -> Iterator[tuple[LiveVehicle, VehicleReset] | None]:
+    if not request.config.getoption("sitl_shared"):
+        yield None
+        return
+    (control_port,) = free_udp_ports(1)
+    with _start(request.config, tmp_path_factory.mktemp("sitl"),
+                "--link", f"udpin:127.0.0.1:{control_port}") as vehicle:
+        reset = VehicleReset(control_port)
+        try:
+            yield vehicle, reset
+        finally:
+            reset.close()
 
 
 @pytest.fixture
-def sitl_vehicle(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
-                 ) -> Iterator[LiveVehicle]:
-    """A running PX4-compatible vehicle (fresh per test) and its connection addresses."""
-    cfg = request.config
-    log_dir = tmp_path_factory.mktemp("sitl")
-    scenario = cfg.getoption("sitl_scenario")
-    extra = ["--config", str(Path(scenario).resolve())] if scenario else []
-    with live_vehicle(*extra, speed_factor=cfg.getoption("sitl_speed_factor"),
-                      log_dir=log_dir) as vehicle:
+def sitl_vehicle(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory,
+                 _sitl_shared_vehicle) -> Iterator[LiveVehicle]:
+    """A running PX4-compatible vehicle in its start state, and its connection addresses."""
+    if _sitl_shared_vehicle is not None:
+        vehicle, reset = _sitl_shared_vehicle
+        reset()
+        request.node.stash[_TLOG_KEY] = str(vehicle.tlog)
+        yield vehicle
+        return
+    with _start(request.config, tmp_path_factory.mktemp("sitl")) as vehicle:
         request.node.stash[_TLOG_KEY] = str(vehicle.tlog)
         yield vehicle
 

@@ -354,6 +354,15 @@ class MavlinkLink:
                 return mav.MAV_RESULT_ACCEPTED
             return self._run(sim, CommandResult.refuse(
                 Refusal.UNSUPPORTED, "Shutdown not supported: stop the simulator instead"))
+        if c == mav.MAV_CMD_PREFLIGHT_STORAGE:
+            if _int(p[0]) != 2:   # 2: reset parameters to their defaults (PX4); 0/1: no-op
+                return mav.MAV_RESULT_ACCEPTED if _int(p[0]) in (0, 1) else \
+                    mav.MAV_RESULT_UNSUPPORTED
+            if sim.autopilots[self.vehicle].armed:
+                return self._run(sim, CommandResult.refuse(
+                    Refusal.DENIED, "Parameter reset denied: vehicle armed"))
+            sim.params[self.vehicle].reset(keep=("MAV_SYS_ID",))
+            return mav.MAV_RESULT_ACCEPTED
         if c == mav.MAV_CMD_DO_FLIGHTTERMINATION:
             if p[0] == p[0] and p[0] > 0.5:
                 return self._run(sim, cmds.Terminate())
