@@ -126,14 +126,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         import tempfile
         from pathlib import Path
 
-        from sitl.output.csvlog import write_csv as _write
         from sitl.output.flightlog import from_csv
         from sitl.output.plot import plot_flight
 
         csv_path = args.out
         if not csv_path:  # the picture is drawn from the same CSV a user would get
             csv_path = str(Path(tempfile.mkdtemp()) / "run.csv")
-            _write(csv_path, columns, rows)
+            write_csv(csv_path, columns, rows)
         plot_flight(from_csv(csv_path), args.plot, title=scenario.path.name)
         print(f"wrote plot to {args.plot}")
     if not args.out:
@@ -185,62 +184,52 @@ def _cmd_run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     return 0
 
 
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from sitl.output.flightlog import load_flight
+    from sitl.output.plot import plot_flight
+
+    out = args.out or str(Path(args.log).with_suffix(".png"))
+    try:
+        plot_flight(load_flight(args.log), out)
+    except (OSError, ValueError) as exc:
+        print(f"sitl: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote plot to {out}")
+    return 0
+
+
+def _cmd_params(args: argparse.Namespace) -> int:
+    from sitl.autopilot.param_doc import parameter_reference
+
+    sys.stdout.write(parameter_reference())
+    return 0
+
+
+def _cmd_check_config(args: argparse.Namespace) -> int:
+    from sitl.config.report import describe
+
+    print("\n".join(describe(args.file)))
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``sitl`` console script; returns the exit code."""
     parser = _build_parser()
     args = parser.parse_args(argv)
+    commands = {"simulate": _cmd_simulate, "run": lambda a: _cmd_run(a, parser),
+                "plot": _cmd_plot, "params": _cmd_params, "check-config": _cmd_check_config}
     try:
-        if args.command == "simulate":
-            return _cmd_simulate(args)
-        if args.command == "run":
-            return _cmd_run(args, parser)
-        if args.command == "plot":
-            from pathlib import Path
-
-            from sitl.output.flightlog import load_flight
-            from sitl.output.plot import plot_flight
-
-            out = args.out or str(Path(args.log).with_suffix(".png"))
-            try:
-                plot_flight(load_flight(args.log), out)
-            except (OSError, ValueError) as exc:
-                print(f"sitl: error: {exc}", file=sys.stderr)
-                return 2
-            print(f"wrote plot to {out}")
-            return 0
-        if args.command == "params":
-            from sitl.autopilot.param_doc import parameter_reference
-
-            sys.stdout.write(parameter_reference())
-            return 0
-        if args.command == "check-config":
-            from sitl.config.report import describe
-
-            print("\n".join(describe(args.file)))
-            return 0
+        return commands[args.command](args)
     except ConfigError as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)
-        if args.command == "plot":
-            from pathlib import Path
-
-            from sitl.output.flightlog import load_flight
-            from sitl.output.plot import plot_flight
-
-            out = args.out or str(Path(args.log).with_suffix(".png"))
-            try:
-                plot_flight(load_flight(args.log), out)
-            except (OSError, ValueError) as exc:
-                print(f"sitl: error: {exc}", file=sys.stderr)
-                return 2
-            print(f"wrote plot to {out}")
-            return 0
         if args.command == "check-config":
             print("hint: the README's 'Scenario files' and 'Vehicle files' sections list every "
                   "key", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
-    return 2
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ from sitl.config.loader import Scenario
 from sitl.config.schema import SetpointConfig
 from sitl.physics.bodies import Integrator
 from sitl.physics.rotation import euler_to_quat, quat_to_euler
+from sitl.physics.state import QUAT
 from sitl.sensors.suite import body_from_ned
 from sitl.sim.build import build_simulation
 from sitl.sim.clock import Pacer
@@ -71,7 +72,7 @@ def apply_disturbances(sim: Simulation, scenario: Scenario) -> None:
     force = np.zeros(3)
     moment = np.zeros(3)
     t = sim.t_s
-    q = sim.truth[0:1, 6:10]
+    q = sim.truth[0:1, QUAT]
     for d in scenario.config.disturbances:
         if d.start <= t < d.end:
             f = np.array(d.force)

@@ -42,11 +42,9 @@ class Runtime:
     # --------------------------------------------------------------------- network thread
     def _network_loop(self) -> None:
         sel = selectors.DefaultSelector()
-        owners = {}
         for link in self.links:
             for sock in link.endpoint.sockets():
                 sel.register(sock, selectors.EVENT_READ, link)
-                owners[sock] = link
         while not self.stop_event.is_set():
             try:
                 events = sel.select(SELECT_TIMEOUT_S)
