@@ -38,18 +38,35 @@ def _build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     chk.add_argument("file", help="vehicle or scenario TOML file")
     run = sub.add_parser(
-        "run", help="fly one vehicle with PX4-style MAVLink links (MAVSDK, pymavlink, QGC)",
+        "run", help="fly one vehicle or a swarm with PX4-style MAVLink links (MAVSDK, "
+        "pymavlink, QGC)",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     run.add_argument("--config", metavar="SCENARIO.toml",
                      help="scenario: vehicle, initial state, params, sensors (default: the seed "
                      "X vehicle on the ground at home)")
     run.add_argument("--instance", type=int, default=0, metavar="I",
-                     help="PX4 instance: system id I+1, ports 14580+I -> 14540+I, 18570+I -> 14550")
+                     help="PX4 instance of the first vehicle: system id I+1, ports 14580+I -> "
+                     "14540+I, 18570+I -> 14550")
+    run.add_argument("--count", type=_positive_int, metavar="N",
+                     help="fly N vehicles (instances I..I+N-1, spread on a 3 m grid); default: "
+                     "the scenario's [[vehicles]], or 1")
     run.add_argument("--speed-factor", type=_positive_float, default=1.0, metavar="X",
                      help="run at X times real time")
-    run.add_argument("--free-run", action="store_true", help="run as fast as the CPU allows")
-    run.add_argument("--home", type=_home, default="47.397742,8.545594,488.0",
-                     metavar="LAT,LON,ALT_AMSL", help="home position (PX4 SITL's default)")
+    clock = run.add_mutually_exclusive_group()
+    clock.add_argument("--free-run", action="store_true", help="run as fast as the CPU allows")
+    clock.add_argument("--lockstep", action="store_true",
+                       help="advance only when told over the control channel (step/run_until)")
+    run.add_argument("--control-port", type=_port, metavar="PORT",
+                     help="serve the clock control channel (JSON over UDP) on this port")
+    run.add_argument("--duration", type=_positive_float, metavar="S",
+                     help="stop after S seconds of simulated time")
+    run.add_argument("--truth-log", metavar="FILE.csv",
+                     help="write every vehicle's true state (exact, one row per vehicle)")
+    run.add_argument("--truth-rate", type=_positive_float, metavar="HZ",
+                     help="ground-truth rows per second (default: every physics step)")
+    run.add_argument("--home", type=_home, metavar="LAT,LON,ALT_AMSL",
+                     help="geodetic NED origin (default: the scenario's [home], else PX4 SITL's "
+                     "47.397742,8.545594,488.0)")
     run.add_argument("--log", metavar="DIR", help="write a .tlog of every message in and out")
     run.add_argument("--link", action="append", default=[], metavar="URL",
                      help="add a link: udpout:HOST:PORT, udpin:HOST:PORT or tcpin:HOST:PORT "
@@ -88,6 +105,16 @@ def _home(text: str):
         raise argparse.ArgumentTypeError(
             f"--home needs LAT,LON,ALT_AMSL with -90<=LAT<=90, -180<=LON<=180, got {text!r}"
         ) from None
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
 
 
 def _positive_float(text: str) -> float:
@@ -163,9 +190,12 @@ def _cmd_run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         raise ConfigError(str(scenario.path), "input",
                           "sitl run flies the autopilot; open-loop [input] scenarios are for "
                           "sitl simulate")
+    if args.lockstep and args.control_port is None:
+        parser.error("--lockstep needs --control-port (the simulation waits for step requests)")
     options = RunOptions(
-        instance=args.instance, speed_factor=args.speed_factor, free_run=args.free_run,
-        home=args.home, extra_links=links, log_dir=Path(args.log) if args.log else None,
+        instance=args.instance, count=args.count, speed_factor=args.speed_factor,
+        free_run=args.free_run, lockstep=args.lockstep, home=args.home, extra_links=links,
+        log_dir=Path(args.log) if args.log else None, duration_s=args.duration,
         ports=LinkPorts(args.api_port_base, args.api_local_base, args.gcs_port,
                         args.gcs_local_base, args.bind))
     try:
@@ -173,6 +203,33 @@ def _cmd_run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     except EndpointError as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        print(f"sitl: error: cannot open a link: {exc} (is another sitl using these ports? "
+              "see --instance, --api-port-base, --gcs-local-base)", file=sys.stderr)
+        return 2
+    closers = []
+    if args.control_port is not None:
+        from sitl.links.control import ControlServer
+
+        try:
+            server = ControlServer(runtime.clock, args.bind, args.control_port)
+        except OSError as exc:
+            print(f"sitl: error: control port {args.control_port}: {exc}", file=sys.stderr)
+            return 2
+        server.start()
+        closers.append(server.close)
+        state = "paused until step/run_until" if args.lockstep else "pause/resume/step/mode"
+        lines.append(f"sitl: control udp {server.local[0]}:{server.local[1]} "
+                     f"(clock {runtime.clock.status()['mode']}, {state})")
+    if args.truth_log:
+        from sitl.output.truthlog import TruthLog
+
+        sim = runtime.sim
+        every = 1 if args.truth_rate is None else max(
+            1, round(1e6 / args.truth_rate / sim.physics_dt_us))
+        truth = TruthLog(args.truth_log, sim, [i + 1 for i in runtime.instances], every)
+        runtime.step_hooks.append(truth.record)
+        closers.append(truth.close)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: runtime.stop())
     for line in lines:
@@ -181,6 +238,11 @@ def _cmd_run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         runtime.run()
     finally:
         runtime.close()
+        for close in closers:
+            close()
+    st = runtime.clock.status()
+    print(f"sitl: stopped at t = {st['t_us'] * 1e-6:.3f} s simulated ({st['physics_steps']} "
+          f"physics steps), achieved {st['achieved_speed_factor']:.2f}x real time", flush=True)
     return 0
 
 

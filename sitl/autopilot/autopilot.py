@@ -19,8 +19,7 @@ from sitl.autopilot.modes import (
 )
 from sitl.autopilot.parameters import Parameters
 from sitl.autopilot.setpoint import (
-    SP_ACC, SP_KIND, SP_POS, SP_Q, SP_RATES, SP_ROTORS, SP_THRUST, SP_VEL, SP_YAW, SP_YAWRATE,
-    SetpointKind,
+    SP_ACC, SP_KIND, SP_POS, SP_VEL, SP_YAW, SP_YAWRATE, SetpointKind, setpoint_row,
 )
 from sitl.autopilot.trajectory import LineTrajectory, Limits, YawTrajectory
 from sitl.physics.model import VehicleModel
@@ -487,17 +486,8 @@ class Autopilot:
                    thrust: float | None = None,
                    rotor_speeds: Sequence[float] | None = None) -> CommandResult:
         """Track a raw setpoint (offboard-style); None fields are not controlled."""
-        row = np.full(self._sp_dim, np.nan)
-        row[SP_KIND] = kind
-        for sl, v in ((SP_POS, pos), (SP_VEL, vel), (SP_ACC, acc), (SP_Q, q),
-                      (SP_RATES, rates)):
-            if v is not None:
-                row[sl] = v
-        if rotor_speeds is not None:
-            row[SP_ROTORS.start:SP_ROTORS.start + len(rotor_speeds)] = rotor_speeds
-        row[SP_YAW] = np.nan if yaw is None else yaw
-        row[SP_YAWRATE] = np.nan if yaw_rate is None else yaw_rate
-        row[SP_THRUST] = np.nan if thrust is None else thrust
+        row = setpoint_row(kind, pos=pos, vel=vel, acc=acc, yaw=yaw, yaw_rate=yaw_rate, q=q,
+                           rates=rates, thrust=thrust, rotor_speeds=rotor_speeds)
         self._direct = row
         self._set_mode(FlightMode.OFFBOARD)
         return CommandResult.ok()
@@ -510,7 +500,6 @@ class Autopilot:
         self._pending_air_start = True
 
     # ----------------------------------------------------------------------------- helpers
-    _sp_dim = SP_ROTORS.stop
 
     def _est_pos_vel(self) -> tuple[np.ndarray, np.ndarray]:
         if self._est is None:

@@ -9,6 +9,7 @@ feed-forward.  Yaw NaN keeps the current heading; yaw rate NaN means zero feed-f
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from enum import IntEnum
 
 import numpy as np
@@ -84,3 +85,23 @@ def empty_setpoints(n: int) -> np.ndarray:
     sp = np.full((n, SP_DIM), np.nan)
     sp[:, SP_KIND] = SetpointKind.OFF
     return sp
+
+
+def setpoint_row(kind: SetpointKind, *, pos: Sequence[float] | None = None,
+                 vel: Sequence[float] | None = None, acc: Sequence[float] | None = None,
+                 yaw: float | None = None, yaw_rate: float | None = None,
+                 q: Sequence[float] | None = None, rates: Sequence[float] | None = None,
+                 thrust: float | None = None,
+                 rotor_speeds: Sequence[float] | None = None) -> np.ndarray:
+    """One setpoint row of the given kind; None fields (and NaN entries) are not controlled."""
+    row = np.full(SP_DIM, np.nan)
+    row[SP_KIND] = kind
+    for sl, v in ((SP_POS, pos), (SP_VEL, vel), (SP_ACC, acc), (SP_Q, q), (SP_RATES, rates)):
+        if v is not None:
+            row[sl] = v
+    if rotor_speeds is not None:
+        row[SP_ROTORS.start:SP_ROTORS.start + len(rotor_speeds)] = rotor_speeds
+    row[SP_YAW] = np.nan if yaw is None else yaw
+    row[SP_YAWRATE] = np.nan if yaw_rate is None else yaw_rate
+    row[SP_THRUST] = np.nan if thrust is None else thrust
+    return row

@@ -28,6 +28,7 @@ class Scenario:
     config: ScenarioConfig
     vehicle: VehicleConfig
     vehicle_path: Path
+    fleet: tuple[tuple[VehicleConfig, Path], ...] = ()  # one per [[vehicles]] entry
 
 
 def _allowed_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str] | None:
@@ -216,22 +217,54 @@ def load_vehicle(path: str | Path) -> VehicleConfig:
     return _validate(VehicleConfig, read_toml(p), p)
 
 
+def _resolve_vehicle(scenario_path: Path, key: str, name: str) -> tuple[VehicleConfig, Path]:
+    path = Path(name) if Path(name).is_absolute() else (scenario_path.parent / name).resolve()
+    if not path.exists():
+        raise ConfigError(str(scenario_path), key, f"vehicle file not found: {path}")
+    return load_vehicle(path), path
+
+
+def _n_rotors(vehicle: VehicleConfig) -> int:
+    return len(vehicle.rotors.custom) if vehicle.rotors.custom else 4
+
+
 def load_scenario(path: str | Path) -> Scenario:
-    """Load and validate a scenario file and the vehicle file it names (relative to it)."""
+    """Load and validate a scenario file and the vehicle files it names (relative to it)."""
     p = Path(path)
     cfg = _validate(ScenarioConfig, read_toml(p), p)
-    vehicle_path = (p.parent / cfg.vehicle).resolve() if not Path(cfg.vehicle).is_absolute() \
-        else Path(cfg.vehicle)
-    if not vehicle_path.exists():
-        raise ConfigError(str(p), "vehicle", f"vehicle file not found: {vehicle_path}")
-    vehicle = load_vehicle(vehicle_path)
-    n_rotors = len(vehicle.rotors.custom) if vehicle.rotors.custom else 4
+    fleet: list[tuple[VehicleConfig, Path]] = []
+    cache: dict[str, tuple[VehicleConfig, Path]] = {}
+    for k, entry in enumerate(cfg.vehicles):
+        name = entry.vehicle or cfg.vehicle
+        assert name is not None  # the schema checked it
+        if name not in cache:
+            key = f"vehicles[{k}].vehicle" if entry.vehicle else "vehicle"
+            cache[name] = _resolve_vehicle(p, key, name)
+        fleet.append(cache[name])
+    if cfg.vehicle is not None:
+        vehicle, vehicle_path = cache.get(cfg.vehicle) or _resolve_vehicle(p, "vehicle",
+                                                                           cfg.vehicle)
+    else:
+        vehicle, vehicle_path = fleet[0]
+    n_rotors = _n_rotors(vehicle)
     if cfg.input is not None and len(cfg.input.rotor_speeds) != n_rotors:
         raise ConfigError(str(p), "input.rotor_speeds",
                           f"needs exactly {n_rotors} values (one per rotor of "
                           f"{vehicle_path.name}), got {len(cfg.input.rotor_speeds)}")
+    instances = [e.instance if e.instance is not None else k for k, e in enumerate(cfg.vehicles)]
+    rotors_of = {inst: _n_rotors(v) for inst, (v, _) in zip(instances, fleet)} or {0: n_rotors}
     for i, sp in enumerate(cfg.setpoints):
-        if sp.rotor_speeds is not None and len(sp.rotor_speeds) != n_rotors:
-            raise ConfigError(str(p), f"setpoints[{i}].rotor_speeds",
-                              f"needs exactly {n_rotors} values, got {len(sp.rotor_speeds)}")
-    return Scenario(path=p, config=cfg, vehicle=vehicle, vehicle_path=vehicle_path)
+        if sp.vehicle is not None and sp.vehicle not in rotors_of:
+            raise ConfigError(str(p), f"setpoints[{i}].vehicle",
+                              f"no vehicle with instance {sp.vehicle}; the scenario has "
+                              f"instances {sorted(rotors_of)}")
+        if sp.rotor_speeds is None:
+            continue
+        targets = [sp.vehicle] if sp.vehicle is not None else list(rotors_of)
+        for inst in targets:
+            if len(sp.rotor_speeds) != rotors_of[inst]:
+                raise ConfigError(str(p), f"setpoints[{i}].rotor_speeds",
+                                  f"needs exactly {rotors_of[inst]} values, got "
+                                  f"{len(sp.rotor_speeds)}")
+    return Scenario(path=p, config=cfg, vehicle=vehicle, vehicle_path=vehicle_path,
+                    fleet=tuple(fleet))

@@ -148,6 +148,7 @@ SetpointKind = Literal[
 class SetpointConfig(_Strict):
     t: NonNegFloat
     kind: SetpointKind
+    vehicle: Annotated[int, Field(ge=0)] | None = None  # instance number; None: every vehicle
     position: Vec3OrNan | None = None     # m NED (nan: not controlled)
     velocity: Vec3OrNan | None = None     # m/s NED
     acceleration: Vec3OrNan | None = None  # m/s^2 NED
@@ -176,8 +177,17 @@ class SetpointConfig(_Strict):
 ParamValue = Union[int, float]
 
 
+class VehicleEntryConfig(_Strict):
+    """One vehicle of a swarm scenario ([[vehicles]])."""
+
+    vehicle: str | None = None   # vehicle file (default: the scenario's `vehicle`)
+    position: Vec3 | None = None  # m NED start (default: the next free spot of a 3 m grid)
+    yaw: Finite = 0.0            # rad, start heading
+    instance: Annotated[int, Field(ge=0)] | None = None  # PX4 instance (default: list index)
+
+
 class ScenarioConfig(_Strict):
-    vehicle: str
+    vehicle: str | None = None   # needed unless every [[vehicles]] entry names its own
     seed: Annotated[int, Field(ge=0)] = 0
     initial: InitialConfig = InitialConfig()
     input: InputConfig | None = None
@@ -187,12 +197,21 @@ class ScenarioConfig(_Strict):
     params: dict[str, ParamValue] = {}
     disturbances: list[DisturbanceConfig] = []
     setpoints: list[SetpointConfig] = []
+    vehicles: list[VehicleEntryConfig] = []
 
     @model_validator(mode="after")
     def _one_input(self) -> "ScenarioConfig":
-        if self.input is None and not self.setpoints:
-            raise ValueError("needs either [input] rotor_speeds (open loop) or [[setpoints]] "
-                             "(closed loop)")
+        # `sitl simulate` also needs one of them; `sitl run` flies what the links command
         if self.input is not None and self.setpoints:
             raise ValueError("has both [input] and [[setpoints]]; use one of them")
+        if self.input is not None and self.vehicles:
+            raise ValueError("open-loop [input] drives one vehicle; drop [[vehicles]]")
+        if self.vehicle is None and (not self.vehicles or
+                                     any(v.vehicle is None for v in self.vehicles)):
+            raise ValueError("needs `vehicle` (a vehicle file), or one in every [[vehicles]] "
+                             "entry")
+        instances = [v.instance if v.instance is not None else k
+                     for k, v in enumerate(self.vehicles)]
+        if len(set(instances)) != len(instances):
+            raise ValueError(f"[[vehicles]] instance numbers must be unique, got {instances}")
         return self

@@ -1,30 +1,139 @@
-"""Build a Simulation from a validated scenario."""
+"""Build a Simulation of one vehicle or a fleet from a validated scenario (or the defaults)."""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from importlib import resources
 
 from sitl.autopilot.parameters import Parameters
-from sitl.config.loader import Scenario
+from sitl.config.errors import ConfigError
+from sitl.config.loader import Scenario, load_vehicle
+from sitl.config.schema import HomeConfig, InitialConfig, SensorNoiseConfig, VehicleConfig
 from sitl.physics.bodies import Integrator
-from sitl.physics.model import build_vehicle_model
+from sitl.physics.model import VehicleModel, build_vehicle_model
 from sitl.sim.simulation import InitialState, Simulation
+
+GRID_SPACING_M = 3.0   # spawn grid: rotor tips of neighbours stay metres apart
+
+
+@dataclass(frozen=True)
+class FleetMember:
+    """One vehicle of a fleet: its PX4 instance (system id instance+1), model and start."""
+
+    instance: int
+    vehicle: VehicleConfig
+    initial: InitialState
+    origin_ne_m: tuple[float, float] = (0.0, 0.0)   # its local frame = world shifted by this
+
+    @property
+    def sysid(self) -> int:
+        return self.instance + 1
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """Clock and environment shared by every vehicle of a Simulation."""
+
+    physics_dt_us: int = 1000
+    control_div: int = 4
+    integrator: Integrator = Integrator.RK4
+    noise: SensorNoiseConfig = SensorNoiseConfig()
+    home: HomeConfig = HomeConfig()
+    seed: int = 0
+    ground: bool = True
+
+    @classmethod
+    def of(cls, scenario: Scenario | None, *, home: HomeConfig | None = None,
+           ground: bool | None = None, integrator: Integrator | None = None) -> "RunSettings":
+        if scenario is None:
+            return cls(home=home or HomeConfig(), ground=True if ground is None else ground,
+                       integrator=integrator or Integrator.RK4)
+        cfg = scenario.config
+        return cls(physics_dt_us=int(round(cfg.run.dt * 1e6)),
+                   control_div=int(round((1.0 / cfg.run.dt) / cfg.run.control_rate)),
+                   integrator=integrator or Integrator(cfg.run.integrator), noise=cfg.sensors,
+                   home=home or cfg.home, seed=cfg.seed,
+                   ground=cfg.run.ground if ground is None else ground)
+
+
+def default_vehicle() -> VehicleConfig:
+    """The seed X vehicle shipped inside the package."""
+    with resources.as_file(resources.files("sitl.presets").joinpath("seed_x.toml")) as path:
+        return load_vehicle(path)
+
+
+def grid_offset_ne_m(k: int, count: int, spacing_m: float = GRID_SPACING_M) -> tuple[float, float]:
+    """North/east of the k-th of count vehicles on a square grid (vehicle 0 at the origin)."""
+    cols = max(1, math.ceil(math.sqrt(count)))
+    return spacing_m * (k // cols), spacing_m * (k % cols)
+
+
+def _initial(ini: InitialConfig, north_m: float, east_m: float, down_m: float,
+             yaw_rad: float) -> InitialState:
+    euler = (ini.euler[0], ini.euler[1], yaw_rad)
+    in_air = ini.armed and down_m < 0.0 and not math.isclose(down_m, 0.0)
+    return InitialState((north_m, east_m, down_m), tuple(ini.velocity), euler,
+                        tuple(ini.body_rates), armed_in_air=in_air)
+
+
+def fleet_members(scenario: Scenario | None, count: int | None = None,
+                  first_instance: int = 0) -> list[FleetMember]:
+    """The vehicles to fly: the scenario's [[vehicles]], or count copies of its (or the default)
+    vehicle spread on a grid around its initial position, instances first_instance.. ."""
+    if scenario is not None and scenario.config.vehicles:
+        entries = scenario.config.vehicles
+        if count is not None and count != len(entries):
+            raise ConfigError(str(scenario.path), "vehicles",
+                              f"lists {len(entries)} vehicles but --count {count} was given; "
+                              "drop --count or the [[vehicles]] list")
+        ini = scenario.config.initial
+        members = []
+        for k, (entry, (vehicle, _)) in enumerate(zip(entries, scenario.fleet)):
+            if entry.position is not None:
+                n, e, d = entry.position
+            else:
+                dn, de = grid_offset_ne_m(k, len(entries))
+                n, e, d = ini.position[0] + dn, ini.position[1] + de, ini.position[2]
+            instance = entry.instance if entry.instance is not None else first_instance + k
+            members.append(FleetMember(instance, vehicle, _initial(ini, n, e, d, entry.yaw),
+                                       (n - ini.position[0], e - ini.position[1])))
+        return members
+    count = 1 if count is None else count
+    if count < 1:
+        raise ValueError("count must be >= 1")
+    vehicle = scenario.vehicle if scenario is not None else default_vehicle()
+    ini = scenario.config.initial if scenario is not None else InitialConfig()
+    members = []
+    for k in range(count):
+        dn, de = grid_offset_ne_m(k, count)
+        members.append(FleetMember(first_instance + k, vehicle,
+                                   _initial(ini, ini.position[0] + dn, ini.position[1] + de,
+                                            ini.position[2], ini.euler[2]), (dn, de)))
+    return members
+
+
+def build_fleet(members: list[FleetMember], settings: RunSettings,
+                params: dict[str, float] | None = None) -> Simulation:
+    """A Simulation of every member; each gets its own parameters with MAV_SYS_ID = sysid."""
+    models, all_params = [], []
+    built: dict[int, VehicleModel] = {}   # one model per distinct vehicle file
+    for m in members:
+        p = Parameters(params or {})
+        p.set("MAV_SYS_ID", m.sysid)
+        all_params.append(p)
+        if id(m.vehicle) not in built:
+            built[id(m.vehicle)] = build_vehicle_model(m.vehicle)
+        models.append(built[id(m.vehicle)])
+    return Simulation(models, all_params, [m.initial for m in members],
+                      integrator=settings.integrator, physics_dt_us=settings.physics_dt_us,
+                      control_div=settings.control_div, ground=settings.ground,
+                      noise=settings.noise, home=settings.home, seed=settings.seed,
+                      origin_ne_m=[m.origin_ne_m for m in members])
 
 
 def build_simulation(scenario: Scenario, integrator: Integrator | None = None) -> Simulation:
-    """One vehicle flying the scenario's vehicle from its initial state."""
-    cfg = scenario.config
-    model = build_vehicle_model(scenario.vehicle)
-    ini = cfg.initial
-    physics_dt_us = int(round(cfg.run.dt * 1e6))
-    control_div = int(round((1.0 / cfg.run.dt) / cfg.run.control_rate))
-    height = -ini.position[2]
-    initial = InitialState(ini.position, ini.velocity, ini.euler, ini.body_rates,
-                           armed_in_air=ini.armed)
-    if ini.armed and math.isclose(height, 0.0):
-        initial = InitialState(ini.position, ini.velocity, ini.euler, ini.body_rates)
-    params = Parameters(cfg.params)
-    return Simulation([model], [params], [initial],
-                      integrator=integrator or Integrator(cfg.run.integrator),
-                      physics_dt_us=physics_dt_us, control_div=control_div,
-                      ground=cfg.run.ground, noise=cfg.sensors, home=cfg.home, seed=cfg.seed)
+    """One vehicle flying the scenario's vehicle from its initial state (`sitl simulate`)."""
+    members = fleet_members(scenario, 1)
+    return build_fleet(members, RunSettings.of(scenario, integrator=integrator),
+                       scenario.config.params)

@@ -10,6 +10,7 @@ from enum import Enum
 class ClockKind(Enum):
     FREE_RUN = "free-run"     # as fast as the CPU allows
     REAL_TIME = "real-time"   # paced against the wall clock, times a speed factor
+    LOCKSTEP = "lockstep"     # advances only when told (step / run_until)
 
 
 class Pacer:

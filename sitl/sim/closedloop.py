@@ -9,17 +9,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sitl.autopilot.modes import FlightMode
-from sitl.autopilot.setpoint import O_Q, O_THRUST_N, SP_POS, SP_VEL, SetpointKind
+from sitl.autopilot.setpoint import O_Q, O_THRUST_N, SP_POS, SP_VEL
 from sitl.config.loader import Scenario
-from sitl.config.schema import SetpointConfig
 from sitl.physics.bodies import Integrator
-from sitl.physics.rotation import euler_to_quat, quat_to_euler
-from sitl.physics.state import QUAT
-from sitl.sensors.suite import body_from_ned
+from sitl.physics.rotation import quat_to_euler
 from sitl.sim.build import build_simulation
 from sitl.sim.clock import Pacer
 from sitl.sim.openloop import CSV_COLUMNS, state_row
 from sitl.sim.simulation import Simulation
+from sitl.sim.timeline import Timeline
 
 MODE_CODES = {m: k for k, m in enumerate(FlightMode)}
 
@@ -36,54 +34,6 @@ class ClosedLoopResult:
     columns: list[str]
     rows: np.ndarray
     events: list[tuple[float, str]] = field(default_factory=list)
-
-
-def apply_setpoint(sim: Simulation, i: int, sp: SetpointConfig) -> None:
-    """Hand one timeline entry to vehicle i's autopilot."""
-    ap = sim.autopilots[i]
-    kind = sp.kind
-    if kind == "arm":
-        ap.arm()
-    elif kind == "disarm":
-        ap.disarm()
-    elif kind == "takeoff":
-        ap.takeoff(sp.altitude)
-    elif kind == "hold":
-        ap.hold()
-    elif kind == "land":
-        ap.land()
-    elif kind == "goto":
-        ap.goto(sp.position, sp.speed, sp.yaw)
-    elif kind in ("position", "velocity", "acceleration"):
-        ap.set_direct(SetpointKind.TRAJECTORY, pos=sp.position, vel=sp.velocity,
-                      acc=sp.acceleration, yaw=sp.yaw, yaw_rate=sp.yaw_rate)
-    elif kind == "attitude":
-        assert sp.euler is not None
-        ap.set_direct(SetpointKind.ATTITUDE, q=euler_to_quat(*sp.euler), thrust=sp.thrust,
-                      yaw_rate=sp.yaw_rate)
-    elif kind == "rates":
-        ap.set_direct(SetpointKind.RATES, rates=sp.rates, thrust=sp.thrust)
-    elif kind == "rotors":
-        ap.set_direct(SetpointKind.ROTORS, rotor_speeds=sp.rotor_speeds)
-
-
-def apply_disturbances(sim: Simulation, scenario: Scenario) -> None:
-    """Set document 002's r and n from the scenario's disturbances active now."""
-    force = np.zeros(3)
-    moment = np.zeros(3)
-    t = sim.t_s
-    q = sim.truth[0:1, QUAT]
-    for d in scenario.config.disturbances:
-        if d.start <= t < d.end:
-            f = np.array(d.force)
-            mo = np.array(d.moment)
-            if d.frame == "world":
-                f = body_from_ned(q, f[None, :])[0]
-                mo = body_from_ned(q, mo[None, :])[0]
-            force += f
-            moment += mo
-    sim.bodies.ext_force_frd_n[0] = force
-    sim.bodies.ext_moment_frd_nm[0] = moment
 
 
 def run_closed_loop(scenario: Scenario, integrator: Integrator | None = None,
@@ -125,15 +75,11 @@ def run_closed_loop(scenario: Scenario, integrator: Integrator | None = None,
             record(s)
 
     record(sim)
-    timeline = sorted(cfg.setpoints, key=lambda e: e.t)
-    nxt = 0
+    timeline = Timeline(cfg.setpoints, cfg.disturbances, [0])
     events: list[tuple[float, str]] = []
     end_us = n_steps * sim.physics_dt_us
     while sim.t_us < end_us:
-        while nxt < len(timeline) and timeline[nxt].t <= sim.t_s + 1e-9:
-            apply_setpoint(sim, 0, timeline[nxt])
-            nxt += 1
-        apply_disturbances(sim, scenario)
+        timeline.apply(sim)
         sim.control_tick(hook)
         if pacer is not None:
             pacer.wait(sim.t_us)

@@ -15,10 +15,14 @@ from queue import Empty, SimpleQueue
 
 from pymavlink.dialects.v20 import common as mav
 
+from collections.abc import Callable, Sequence
+
+from sitl.config.schema import DisturbanceConfig, SetpointConfig
 from sitl.links.mavlink.link import MavlinkLink
 from sitl.links.mavlink.messages import mission_current
-from sitl.sim.clock import Pacer
-from sitl.sim.simulation import Simulation
+from sitl.sim.clock_control import UNLIMITED, ClockControl
+from sitl.sim.simulation import Simulation, StepHook
+from sitl.sim.timeline import Timeline
 
 SELECT_TIMEOUT_S = 0.05
 
@@ -26,12 +30,20 @@ SELECT_TIMEOUT_S = 0.05
 class Runtime:
     """Owns the threads around one Simulation and its MAVLink links."""
 
-    def __init__(self, sim: Simulation, links: list[MavlinkLink], pacer: Pacer,
-                 inbox: SimpleQueue) -> None:
+    def __init__(self, sim: Simulation, links: list[MavlinkLink], clock: ClockControl,
+                 inbox: SimpleQueue, *, instances: Sequence[int] | None = None,
+                 timeline: Sequence[SetpointConfig] = (),
+                 disturbances: Sequence[DisturbanceConfig] = (),
+                 end_us: int | None = None) -> None:
         self.sim = sim
         self.links = links
-        self.pacer = pacer
+        self.clock = clock
         self.inbox = inbox
+        self.instances = list(instances) if instances is not None else list(range(sim.n))
+        self.timeline = Timeline(timeline, disturbances, self.instances)
+        self.end_us = end_us
+        self.step_hooks: list[StepHook] = []      # per physics step (ground-truth log)
+        self.tick_hooks: list[Callable[[Simulation], None]] = []   # per control period
         self.stop_event = threading.Event()
         self.handler_errors = 0
         self._by_vehicle: dict[int, list[MavlinkLink]] = {}
@@ -116,19 +128,46 @@ class Runtime:
                     link.send(mission_current(snapshot(), link.ctx))
 
     def run(self) -> None:
-        """Run until stop() (blocks the calling thread, which becomes the simulation thread)."""
+        """Run until stop() or end_us (blocks the calling thread, which becomes the simulation
+        thread).  The clock decides how far the simulation may advance at any moment."""
+        sim, clock = self.sim, self.clock
         self._net.start()
         for link in self.links:  # heartbeats and streams from the first moment
-            link.on_tick(self.sim.t_us, lambda i=link.vehicle: self.sim.snapshot(i))
+            link.on_tick(sim.t_us, lambda i=link.vehicle: sim.snapshot(i))
             if link.last_snapshot is not None:
                 link.send_heartbeat(link.last_snapshot)
-        self.pacer.start(self.sim.t_us)
+        clock.start(sim.t_us, sim.physics_steps)
+        hook = self._step_hook() if self.step_hooks else None
         while not self.stop_event.is_set():
-            self._drain_inbox()
-            self.sim.control_tick()
-            self._publish()
-            self.pacer.wait(self.sim.t_us)
+            self._drain_inbox()  # also while paused: commands are answered, links stay alive
+            allowed = clock.allowance()
+            if allowed == 0:
+                clock.idle()
+                continue
+            if sim.phase == 0:
+                self.timeline.apply(sim)
+            n = sim.control_div - sim.phase
+            if self.end_us is not None:
+                n = min(n, -(-(self.end_us - sim.t_us) // sim.physics_dt_us))
+            if allowed != UNLIMITED:
+                n = min(n, allowed)
+            sim.step(n, hook)
+            if sim.phase == 0:
+                self._publish()
+                for tick_hook in self.tick_hooks:
+                    tick_hook(sim)
+            clock.advanced(sim.t_us, sim.physics_steps)
+            if self.end_us is not None and sim.t_us >= self.end_us:
+                self.stop_event.set()
         self._net.join(timeout=1.0)
+
+    def _step_hook(self) -> StepHook:
+        hooks = tuple(self.step_hooks)
+
+        def run_all(sim: Simulation) -> None:
+            for h in hooks:
+                h(sim)
+        return run_all
 
     def stop(self) -> None:
         self.stop_event.set()

@@ -1,6 +1,6 @@
 """The Simulation: owns the clock (integer microseconds) and runs the rate groups of N vehicles.
 
-Per control tick (every ``ctrl_div`` physics steps):
+Per control tick (every ``control_div`` physics steps; ``step(n)`` may stop inside a period):
     sensors.sample -> estimator.update -> autopilot.update (each vehicle) -> control.update (all)
     -> physics.step x ctrl_div
 Everything is driven by sim time, so a free-run is bit-for-bit repeatable for a given seed.
@@ -22,7 +22,7 @@ from sitl.autopilot.setpoint import C_DIM, O_DIM, O_THRUST_N, empty_setpoints
 from sitl.config.schema import HomeConfig, SensorNoiseConfig
 from sitl.physics.bodies import Integrator, RigidBodies
 from sitl.physics.model import VehicleModel
-from sitl.physics.state import P_GRAVITY, STATE_DIM, VEL
+from sitl.physics.state import P_GRAVITY, POS_E, POS_N, STATE_DIM, VEL
 from sitl.sensors.battery import Battery
 from sitl.sensors.geo import ned_to_geodetic
 from sitl.sensors.suite import SensorSuite
@@ -49,7 +49,8 @@ class Simulation:
                  initial: Sequence[InitialState], *, integrator: Integrator = Integrator.RK4,
                  physics_dt_us: int = 1000, control_div: int = 4, ground: bool = True,
                  noise: SensorNoiseConfig = SensorNoiseConfig(), home: HomeConfig = HomeConfig(),
-                 seed: int = 0) -> None:
+                 seed: int = 0,
+                 origin_ne_m: Sequence[Sequence[float]] | None = None) -> None:
         n = len(models)
         if not (len(params) == len(initial) == n):
             raise ValueError("models, params and initial states must have the same length")
@@ -66,6 +67,11 @@ class Simulation:
             self.bodies.set_state(i, ini.pos_ned_m, ini.vel_ned_mps, ini.euler_rad,
                                   ini.omega_frd_radps)
         self.initial = tuple(initial)
+        # each vehicle's local NED frame (its estimate, setpoints, home) is the world frame
+        # shifted by its origin, like a PX4 instance whose EKF origin is its own spawn point
+        self.origin_ne_m = np.zeros((n, 2)) if origin_ne_m is None else \
+            np.array(origin_ne_m, dtype=float).reshape(n, 2)
+        self._shifted = bool(self.origin_ne_m.any())
         ground_d = np.array([max(0.0, float(ini.pos_ned_m[2])) for ini in initial])
         if ground:
             self.bodies.ground_d_m[:] = ground_d
@@ -94,14 +100,21 @@ class Simulation:
         self._home_geo: dict[int, tuple] = {}
         self._prev_vel = self.bodies.state[:, VEL].copy()
         self._accel_ned = np.zeros((n, 3))
+        self._phase = 0                # physics steps done in the current control period
+        self.physics_steps = 0
+        self.rotor_health = np.ones((n, r))
+        self._faulty = False
 
     def _new_autopilot(self, i: int) -> Autopilot:
         ini = self.initial[i]
         ground_d = max(0.0, float(ini.pos_ned_m[2]))
         h = self.home
+        on, oe = (float(v) for v in self.origin_ne_m[i])
+        origin = (h.latitude, h.longitude, h.altitude) if not (on or oe) else \
+            ned_to_geodetic(on, oe, 0.0, h.latitude, h.longitude, h.altitude)
         ap = Autopilot(self.params[i], self.models[i], ground_d,
-                       home_ned_m=(ini.pos_ned_m[0], ini.pos_ned_m[1], ground_d),
-                       origin=(h.latitude, h.longitude, h.altitude))
+                       home_ned_m=(ini.pos_ned_m[0] - on, ini.pos_ned_m[1] - oe, ground_d),
+                       origin=origin)
         if ini.armed_in_air:
             ap.start_in_air()
         return ap
@@ -130,6 +143,11 @@ class Simulation:
         return self.t_us * 1e-6
 
     @property
+    def phase(self) -> int:
+        """Physics steps already done in the current control period (0: at a boundary)."""
+        return self._phase
+
+    @property
     def control_dt_us(self) -> int:
         return self.physics_dt_us * self.control_div
 
@@ -139,32 +157,63 @@ class Simulation:
         return self.bodies.state
 
     def control_tick(self, step_hook: StepHook | None = None) -> None:
-        """Run one control period: sense, estimate, decide, control, then the physics steps."""
+        """Finish the current control period (a whole one when aligned): sense, estimate,
+        decide, control, then its physics steps."""
+        self.step(self.control_div - self._phase, step_hook)
+
+    def step(self, n: int = 1, step_hook: StepHook | None = None) -> None:
+        """Advance exactly n physics steps; the control phase runs at each period boundary."""
+        dt_s = self.physics_dt_us * 1e-6
+        while n > 0:
+            if self._phase == 0:
+                self._control_phase()
+            k = min(n, self.control_div - self._phase)
+            if step_hook is None:
+                self.bodies.step(dt_s, k)
+                self.t_us += k * self.physics_dt_us
+                self.physics_steps += k
+            else:
+                for _ in range(k):
+                    self.bodies.step(dt_s, 1)
+                    self.t_us += self.physics_dt_us
+                    self.physics_steps += 1
+                    step_hook(self)
+            n -= k
+            self._phase += k
+            if self._phase == self.control_div:
+                self._phase = 0
+                vel = self.bodies.state[:, VEL]
+                self._accel_ned[:] = (vel - self._prev_vel) / (self.control_dt_us * 1e-6)
+                self._prev_vel[:] = vel
+
+    def _control_phase(self) -> None:
         dt_ctrl_s = self.control_dt_us * 1e-6
         truth = self.bodies.state
         self.sensors.sample(self.t_us, truth, self._accel_ned, self.bodies.params[:, P_GRAVITY])
         self.estimator.update(self.t_us, dt_ctrl_s, truth, self.sensors)
         est = self.estimator.estimate
+        if self._shifted:
+            est[:, POS_N:POS_E + 1] -= self.origin_ne_m
         for i, ap in enumerate(self.autopilots):
             ap.update(self.t_us, dt_ctrl_s, est[i], float(self.ctrl_out[i, O_THRUST_N]),
                       self.setpoints[i])
         control.update(est, self.setpoints, self.gains, self.bodies.params, self.mix,
                        self.n_rotors, self.speed_min, self.speed_max, self.thrust_max,
                        self.ctrl_mem, dt_ctrl_s, self.bodies.rotor_speed_radps, self.ctrl_out)
+        if self._faulty:  # a failed or degraded motor spins at a fraction of its command
+            self.bodies.rotor_speed_radps *= self.rotor_health
         armed = np.fromiter((ap.armed for ap in self.autopilots), np.bool_, self.n)
         self.battery.update(dt_ctrl_s, self.bodies.rotor_speed_radps, self._cm, armed)
-        dt_s = self.physics_dt_us * 1e-6
-        if step_hook is None:
-            self.bodies.step(dt_s, self.control_div)
-            self.t_us += self.control_dt_us
-        else:
-            for _ in range(self.control_div):
-                self.bodies.step(dt_s, 1)
-                self.t_us += self.physics_dt_us
-                step_hook(self)
-        vel = self.bodies.state[:, VEL]
-        self._accel_ned[:] = (vel - self._prev_vel) / dt_ctrl_s
-        self._prev_vel[:] = vel
+
+    def set_rotor_health(self, i: int, rotor: int, factor: float) -> None:
+        """Fault injection: rotor (0-based) of vehicle i spins at factor x its command
+        (0 = motor off, 1 = healthy)."""
+        if not 0 <= rotor < int(self.n_rotors[i]):
+            raise ValueError(f"vehicle {i} has rotors 0..{int(self.n_rotors[i]) - 1}")
+        if not 0.0 <= factor <= 1.0:
+            raise ValueError("rotor health factor must be within 0..1")
+        self.rotor_health[i, rotor] = factor
+        self._faulty = bool((self.rotor_health != 1.0).any())
 
     def snapshot(self, i: int) -> VehicleSnapshot:
         """An immutable picture of vehicle i now (for telemetry)."""
@@ -173,9 +222,7 @@ class Simulation:
         key = (home_ned[0], home_ned[1], home_ned[2])
         geo = self._home_geo.get(i)
         if geo is None or geo[0] != key:  # the geodetic home only changes with home itself
-            h = self.home
-            geo = self._home_geo[i] = (key, ned_to_geodetic(*key, h.latitude, h.longitude,
-                                                            h.altitude))
+            geo = self._home_geo[i] = (key, ned_to_geodetic(*key, *ap.origin))
         lat, lon, alt = geo[1]
         m = self.models[i]
         return VehicleSnapshot(
@@ -194,8 +241,10 @@ class Simulation:
 
     def run_until(self, t_us: int, step_hook: StepHook | None = None,
                   pacer: Pacer | None = None) -> None:
-        """Advance whole control periods until sim time reaches t_us (paced if a pacer is given)."""
+        """Advance physics steps until sim time reaches t_us (paced per control period if a
+        pacer is given)."""
         while self.t_us < t_us:
-            self.control_tick(step_hook)
+            left = -(-(t_us - self.t_us) // self.physics_dt_us)
+            self.step(min(left, self.control_div - self._phase), step_hook)
             if pacer is not None:
                 pacer.wait(self.t_us)

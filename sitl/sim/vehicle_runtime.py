@@ -1,32 +1,33 @@
-"""Wire a Simulation to its PX4-style MAVLink links (what `sitl run` starts)."""
+"""Wire a Simulation of one or many vehicles to their PX4-style MAVLink links (`sitl run`)."""
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from queue import SimpleQueue
 
-from sitl.autopilot.parameters import Parameters
-from sitl.config.loader import Scenario, load_vehicle
-from sitl.config.schema import HomeConfig, SensorNoiseConfig, VehicleConfig
+from sitl.config.loader import Scenario
+from sitl.config.schema import HomeConfig
 from sitl.links.mavlink import px4
 from sitl.links.mavlink.endpoints import EndpointSpec, UdpEndpoint, open_endpoint
 from sitl.links.mavlink.link import MavlinkLink
 from sitl.links.mavlink.messages import LinkContext, LinkProfile
 from sitl.links.tlog import TlogWriter
-from sitl.physics.bodies import Integrator
-from sitl.physics.model import build_vehicle_model
-from sitl.sim.clock import ClockKind, Pacer
+from sitl.sim.build import RunSettings, build_fleet, default_vehicle, fleet_members
+from sitl.sim.clock import ClockKind
+from sitl.sim.clock_control import ClockControl
 from sitl.sim.commands import execute
 from sitl.sim.runtime import Runtime
-from sitl.sim.simulation import InitialState, Simulation
+
+__all__ = ["LinkPorts", "RunOptions", "build_runtime", "default_vehicle"]
 
 
 @dataclass(frozen=True)
 class LinkPorts:
-    """PX4's SITL port pattern for instance i: API 14580+i -> 14540+i, GCS 18570+i -> 14550."""
+    """PX4's SITL port pattern for instance i: API 14580+i -> 14540+i, GCS 18570+i -> 14550
+    (without PX4's cap at 14549: the bases are free to choose)."""
 
     api_remote_base: int = 14540
     api_local_base: int = 14580
@@ -37,70 +38,74 @@ class LinkPorts:
 
 @dataclass(frozen=True)
 class RunOptions:
-    instance: int = 0
+    instance: int = 0                 # the first vehicle's PX4 instance
+    count: int | None = None          # vehicles (default: the scenario's list, or 1)
     speed_factor: float = 1.0
     free_run: bool = False
-    home: HomeConfig = HomeConfig()
+    lockstep: bool = False
+    home: HomeConfig | None = None    # default: the scenario's, or PX4 SITL's
     ports: LinkPorts = LinkPorts()
-    extra_links: tuple[EndpointSpec, ...] = ()
+    extra_links: tuple[EndpointSpec, ...] = ()   # per vehicle, port + instance offset
     log_dir: Path | None = None
     gcs_link: bool = True
+    duration_s: float | None = None   # stop after this much simulated time
 
 
-def default_vehicle() -> VehicleConfig:
-    """The seed X vehicle shipped inside the package."""
-    with resources.as_file(resources.files("sitl.presets").joinpath("seed_x.toml")) as path:
-        return load_vehicle(path)
+def _clock_kind(options: RunOptions) -> ClockKind:
+    if options.lockstep:
+        return ClockKind.LOCKSTEP
+    return ClockKind.FREE_RUN if options.free_run else ClockKind.REAL_TIME
 
 
 def build_runtime(options: RunOptions, scenario: Scenario | None = None) -> tuple[Runtime, list[str]]:
     """The simulation, its links (sockets bound) and the ready lines to print."""
-    i = options.instance
-    sysid = i + 1
-    if scenario is not None:
-        cfg = scenario.config
-        vehicle = scenario.vehicle
-        ini = cfg.initial
-        initial = InitialState(ini.position, ini.velocity, ini.euler, ini.body_rates,
-                               armed_in_air=ini.armed and ini.position[2] < 0)
-        params = Parameters(cfg.params)
-        dt_us = int(round(cfg.run.dt * 1e6))
-        div = int(round((1.0 / cfg.run.dt) / cfg.run.control_rate))
-        integrator, noise, seed = Integrator(cfg.run.integrator), cfg.sensors, cfg.seed
-    else:
-        vehicle, initial, params = default_vehicle(), InitialState(), Parameters()
-        dt_us, div, integrator, noise, seed = 1000, 4, Integrator.RK4, SensorNoiseConfig(), 0
-    params.set("MAV_SYS_ID", sysid)
-    model = build_vehicle_model(vehicle)
-    sim = Simulation([model], [params], [initial], integrator=integrator, physics_dt_us=dt_us,
-                     control_div=div, ground=True, noise=noise, home=options.home, seed=seed)
-    h = options.home
-    ctx = LinkContext(sysid=sysid, motor_order=px4.px4_motor_order(model.rotors),
-                      wall_epoch_us=int(time.time() * 1e6), home_alt_m=h.altitude,
-                      home_lat_deg=h.latitude, home_lon_deg=h.longitude)
+    members = fleet_members(scenario, options.count, options.instance)
+    settings = RunSettings.of(scenario, home=options.home, ground=True)
+    sim = build_fleet(members, settings, scenario.config.params if scenario else None)
+    wall_epoch_us = int(time.time() * 1e6)
     inbox: SimpleQueue = SimpleQueue()
-    tlog = TlogWriter(options.log_dir / f"vehicle{sysid}.tlog") if options.log_dir else None
     p = options.ports
     links: list[MavlinkLink] = []
     lines: list[str] = []
-    api_remote = (p.host, p.api_remote_base + i)
-    api = UdpEndpoint((p.host, p.api_local_base + i), [api_remote])
-    links.append(MavlinkLink(api, "api", 0, sysid, LinkProfile.ONBOARD, ctx, inbox, execute, tlog))
-    desc = [f"API udp {api.local[0]}:{api.local[1]} -> {api_remote[0]}:{api_remote[1]} "
-            f"(MAVSDK udpin://0.0.0.0:{api_remote[1]})"]
-    if options.gcs_link:
-        gcs_remote = (p.host, p.gcs_remote)
-        gcs = UdpEndpoint((p.host, p.gcs_local_base + i), [gcs_remote])
-        links.append(MavlinkLink(gcs, "gcs", 0, sysid, LinkProfile.NORMAL, ctx, inbox, execute,
+    for k, member in enumerate(members):
+        i, sysid = member.instance, member.sysid
+        lat0, lon0, alt0 = sim.autopilots[k].origin   # its local frame's geodetic origin
+        ctx = LinkContext(sysid=sysid, motor_order=px4.px4_motor_order(sim.models[k].rotors),
+                          wall_epoch_us=wall_epoch_us, home_alt_m=alt0, home_lat_deg=lat0,
+                          home_lon_deg=lon0)
+        tlog = TlogWriter(options.log_dir / f"vehicle{sysid}.tlog") if options.log_dir else None
+        api_remote = (p.host, p.api_remote_base + i)
+        api = UdpEndpoint((p.host, p.api_local_base + i), [api_remote])
+        links.append(MavlinkLink(api, "api", k, sysid, LinkProfile.ONBOARD, ctx, inbox, execute,
                                  tlog))
-        desc.append(f"GCS udp {gcs.local[0]}:{gcs.local[1]} -> {gcs_remote[0]}:{gcs_remote[1]} "
-                    f"(QGroundControl, pymavlink udpin:0.0.0.0:{gcs_remote[1]})")
-    for spec in options.extra_links:
-        ep = open_endpoint(spec)
-        links.append(MavlinkLink(ep, spec.describe(), 0, sysid, LinkProfile.NORMAL, ctx, inbox,
-                                 execute, tlog))
-        desc.append(f"{spec.describe()} (local {ep.local[0]}:{ep.local[1]})")
-    lines.append(f"sitl: vehicle {sysid} ready (sysid {sysid}, component 1): " + "; ".join(desc))
-    pacer = Pacer(ClockKind.FREE_RUN if options.free_run else ClockKind.REAL_TIME,
-                  options.speed_factor)
-    return Runtime(sim, links, pacer, inbox), lines
+        desc = [f"API udp {api.local[0]}:{api.local[1]} -> {api_remote[0]}:{api_remote[1]} "
+                f"(MAVSDK udpin://0.0.0.0:{api_remote[1]})"]
+        if options.gcs_link:
+            gcs_remote = (p.host, p.gcs_remote)
+            gcs = UdpEndpoint((p.host, p.gcs_local_base + i), [gcs_remote])
+            links.append(MavlinkLink(gcs, "gcs", k, sysid, LinkProfile.NORMAL, ctx, inbox,
+                                     execute, tlog))
+            desc.append(f"GCS udp {gcs.local[0]}:{gcs.local[1]} -> {gcs_remote[0]}:"
+                        f"{gcs_remote[1]} (QGroundControl, pymavlink udpin:0.0.0.0:"
+                        f"{gcs_remote[1]})")
+        for spec in options.extra_links:
+            spec_i = dataclasses.replace(spec, port=spec.port + i)
+            ep = open_endpoint(spec_i)
+            links.append(MavlinkLink(ep, spec_i.describe(), k, sysid, LinkProfile.NORMAL, ctx,
+                                     inbox, execute, tlog))
+            desc.append(f"{spec_i.describe()} (local {ep.local[0]}:{ep.local[1]})")
+        n, e, d = member.initial.pos_ned_m
+        lines.append(f"sitl: vehicle {sysid} ready (sysid {sysid}, component 1, instance {i}, "
+                     f"start NED {n:g},{e:g},{d:g} m): " + "; ".join(desc))
+    api_ports = {p.api_remote_base + m.instance for m in members}
+    if options.gcs_link and p.gcs_remote in api_ports:
+        lines.append(f"sitl: warning: an API link sends to {p.gcs_remote}, the GCS port; choose "
+                     "another --api-port-base or --gcs-port")
+    clock = ClockControl(_clock_kind(options), options.speed_factor, sim.physics_dt_us)
+    timeline = scenario.config.setpoints if scenario is not None else []
+    disturbances = scenario.config.disturbances if scenario is not None else []
+    runtime = Runtime(sim, links, clock, inbox, instances=[m.instance for m in members],
+                      timeline=timeline, disturbances=disturbances,
+                      end_us=None if options.duration_s is None
+                      else int(round(options.duration_s * 1e6)))
+    return runtime, lines

@@ -1,0 +1,173 @@
+"""The Python API for test code: a whole simulation in-process, no sockets, stepped by you.
+
+    from sitl.api import Sim
+    from sitl.autopilot import commands as cmd
+
+    sim = Sim.from_scenario("configs/scenarios/swarm4.toml")   # or Sim(count=3)
+    v = sim.vehicle(0)
+    v.command(cmd.Arm()); v.command(cmd.Takeoff(5.0))
+    sim.run_until(10.0)                 # simulated seconds; sim.step(n) = n physics steps
+    print(v.truth.pos_ned_m, v.estimate.pos_ned_m, v.mode)
+    v.fail_motor(0)                     # faults: motor off/degraded, external force/moment
+
+Commands go through the same path as MAVLink commands (same results and refusals); the
+scenario's [[setpoints]] timeline and [[disturbances]] apply as in `sitl run`.  Truth is in the
+world NED frame; the estimate (what telemetry reports) in the vehicle's own local frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from sitl.autopilot import commands as c
+from sitl.autopilot.modes import CommandResult, FlightMode, LandedState, Notice
+from sitl.autopilot.setpoint import SetpointKind, setpoint_row
+from sitl.config.loader import Scenario, load_scenario
+from sitl.physics.state import EULER, OMEGA, POS, QUAT, VEL
+from sitl.sim.build import RunSettings, build_fleet, fleet_members
+from sitl.sim.commands import execute
+from sitl.sim.simulation import Simulation
+from sitl.sim.timeline import Timeline
+
+__all__ = ["Sim", "Vehicle", "StateView"]
+
+
+class StateView(NamedTuple):
+    """A copy of one vehicle's state (world frame for truth, local frame for the estimate)."""
+
+    t_s: float
+    pos_ned_m: np.ndarray
+    vel_ned_mps: np.ndarray
+    q_ned_frd: np.ndarray
+    euler_rad: np.ndarray          # roll, pitch, yaw (yaw unwrapped)
+    omega_frd_radps: np.ndarray
+
+    @classmethod
+    def of(cls, t_s: float, row: np.ndarray) -> "StateView":
+        return cls(t_s, row[POS].copy(), row[VEL].copy(), row[QUAT].copy(), row[EULER].copy(),
+                   row[OMEGA].copy())
+
+
+class Vehicle:
+    """One vehicle of a Sim: read its state, command it, inject faults."""
+
+    def __init__(self, owner: "Sim", index: int, instance: int) -> None:
+        self._owner = owner
+        self.index = index
+        self.instance = instance
+        self.sysid = instance + 1
+
+    @property
+    def _sim(self) -> Simulation:
+        return self._owner.simulation
+
+    @property
+    def truth(self) -> StateView:
+        return StateView.of(self._sim.t_s, self._sim.truth[self.index])
+
+    @property
+    def estimate(self) -> StateView:
+        return StateView.of(self._sim.t_s, self._sim.estimator.estimate[self.index])
+
+    @property
+    def rotor_speeds_radps(self) -> np.ndarray:
+        n = int(self._sim.n_rotors[self.index])
+        return self._sim.bodies.rotor_speed_radps[self.index, :n].copy()
+
+    @property
+    def armed(self) -> bool:
+        return self._sim.autopilots[self.index].armed
+
+    @property
+    def mode(self) -> FlightMode:
+        return self._sim.autopilots[self.index].mode
+
+    @property
+    def landed_state(self) -> LandedState:
+        return self._sim.autopilots[self.index].landed_state
+
+    def events(self) -> list[Notice]:
+        """What the vehicle said (STATUSTEXT) since the last call."""
+        ap = self._sim.autopilots[self.index]
+        out = list(ap.events)
+        ap.events.clear()
+        return out
+
+    def command(self, cmd: c.Command) -> CommandResult:
+        """Carry out a typed command (sitl.autopilot.commands) as a MAVLink command would."""
+        return execute(self._sim, self.index, cmd)
+
+    def offboard(self, kind: SetpointKind = SetpointKind.TRAJECTORY, **fields: object) -> None:
+        """Send an offboard setpoint (fields of sitl.autopilot.setpoint.setpoint_row: pos, vel,
+        acc, yaw, yaw_rate, q, rates, thrust, rotor_speeds; local NED).  Tracked once the
+        vehicle is in Offboard mode: `command(SetMode(FlightMode.OFFBOARD))`."""
+        self._sim.autopilots[self.index].offboard_setpoint(setpoint_row(kind, **fields))
+
+    def fail_motor(self, rotor: int, factor: float = 0.0) -> None:
+        """Rotor (0-based) spins at factor x its command from now on (0: off)."""
+        self._sim.set_rotor_health(self.index, rotor, factor)
+
+    def push(self, force_frd_n: Sequence[float] | None = None,
+             moment_frd_nm: Sequence[float] | None = None) -> None:
+        """A constant external force/moment on the body (document 002's r and n), added to the
+        scenario's disturbances; push((0, 0, 0), (0, 0, 0)) removes it."""
+        self._owner.timeline.inject(self.index, force_frd_n, moment_frd_nm)
+
+
+class Sim:
+    """A Simulation of one or many vehicles with the scenario's timeline, stepped by the caller."""
+
+    def __init__(self, scenario: Scenario | None = None, count: int | None = None) -> None:
+        members = fleet_members(scenario, count)
+        settings = RunSettings.of(scenario, ground=True)
+        self.scenario = scenario
+        self.simulation = build_fleet(members, settings,
+                                      scenario.config.params if scenario else None)
+        cfg = scenario.config if scenario is not None else None
+        self.timeline = Timeline(cfg.setpoints if cfg else (), cfg.disturbances if cfg else (),
+                                 [m.instance for m in members])
+        self.vehicles = [Vehicle(self, k, m.instance) for k, m in enumerate(members)]
+
+    @classmethod
+    def from_scenario(cls, path: str | Path, count: int | None = None) -> "Sim":
+        """Load a scenario file (its [[vehicles]], or count copies of its vehicle)."""
+        return cls(load_scenario(path), count)
+
+    def vehicle(self, index: int) -> Vehicle:
+        return self.vehicles[index]
+
+    @property
+    def t_s(self) -> float:
+        return self.simulation.t_s
+
+    @property
+    def t_us(self) -> int:
+        return self.simulation.t_us
+
+    @property
+    def physics_steps(self) -> int:
+        return self.simulation.physics_steps
+
+    def step(self, n: int = 1) -> None:
+        """Advance exactly n physics steps (the timeline applies at control boundaries)."""
+        sim = self.simulation
+        while n > 0:
+            if sim.phase == 0:
+                self.timeline.apply(sim)
+            k = min(n, sim.control_div - sim.phase)
+            sim.step(k)
+            n -= k
+
+    def run_until(self, t_s: float) -> None:
+        """Advance until simulated time reaches t_s."""
+        sim = self.simulation
+        left_us = int(round(t_s * 1e6)) - sim.t_us
+        if left_us > 0:
+            self.step(-(-left_us // sim.physics_dt_us))
+
+    def run_for(self, seconds: float) -> None:
+        self.run_until(self.t_s + seconds)

@@ -1,0 +1,303 @@
+"""Many vehicles in one `sitl run`, clock control (lockstep, speed factor, pause) and
+determinism, with real sockets and the real MAVSDK and pymavlink clients."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import re
+import subprocess
+import sys
+import time
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from mavsdk.asyncio import ComponentType, Configuration, Mavsdk  # noqa: E402
+from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402
+from mavsdk.asyncio.plugins.param import ParamAsync  # noqa: E402
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync  # noqa: E402
+from mavsdk.logging import log_subscribe  # noqa: E402
+from pymavlink import mavutil  # noqa: E402
+
+from live_vehicle import ROOT, free_udp_ports, live_vehicle  # noqa: E402
+from sitl.links.control import ControlClient  # noqa: E402
+
+log_subscribe(lambda level, msg, file, line: True)
+READY = re.compile(r"vehicle (\d+) ready \(sysid (\d+), component 1, instance (\d+), start NED "
+                   r"(\S+) m\): API udp 127\.0\.0\.1:(\d+) -> 127\.0\.0\.1:(\d+) .*GCS udp "
+                   r"127\.0\.0\.1:(\d+) -> 127\.0\.0\.1:(\d+)")
+COUNT = 10
+
+
+async def _poll(predicate, timeout_s: float, period_s: float = 0.05):
+    deadline = asyncio.get_running_loop().time() + timeout_s
+    while True:
+        value = await predicate()
+        if value:
+            return value
+        assert asyncio.get_running_loop().time() < deadline, "timed out"
+        await asyncio.sleep(period_s)
+
+
+@pytest.fixture(scope="module")
+def swarm():
+    with live_vehicle(count=COUNT, speed_factor=4.0) as v:
+        yield v
+
+
+def test_ready_lines_name_every_vehicle_and_the_ports_answer_as_printed(swarm):
+    parsed = [READY.search(line) for line in swarm.ready_lines]
+    assert all(parsed), swarm.ready_lines
+    starts = set()
+    for k, m in enumerate(parsed):
+        sysid, instance = int(m.group(2)), int(m.group(3))
+        assert (int(m.group(1)), sysid, instance) == (k + 1, k + 1, k)
+        assert int(m.group(5)) == swarm.api_local + k and int(m.group(6)) == swarm.api_port + k
+        assert int(m.group(7)) == swarm.gcs_local + k and int(m.group(8)) == swarm.gcs_port
+        starts.add(m.group(4))
+    assert len(starts) == COUNT   # spawn points spread: no two vehicles start at one spot
+    # every printed API port carries exactly its vehicle; the GCS port carries all of them
+    for k in (0, 4, COUNT - 1):
+        conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{swarm.api_port + k}")
+        try:
+            hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=5.0)
+            assert hb is not None and hb.get_srcSystem() == k + 1
+        finally:
+            conn.close()
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{swarm.gcs_port}")
+    try:
+        seen: set[int] = set()
+        deadline = time.monotonic() + 10.0
+        while len(seen) < COUNT and time.monotonic() < deadline:
+            hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=1.0)
+            if hb is not None:
+                seen.add(hb.get_srcSystem())
+        assert seen == set(range(1, COUNT + 1))
+    finally:
+        conn.close()
+
+
+async def _fly_one(address: str, sysid: int, altitude_m: float) -> float:
+    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    mavsdk = Mavsdk(cfg)
+    await mavsdk.add_any_connection(address)
+    system = await mavsdk.first_autopilot(timeout_s=10.0)
+    assert system is not None
+    tel, act, par = TelemetryAsync(system), ActionAsync(system), ParamAsync(system)
+    await _poll(tel.health_all_ok, 5.0)
+    assert await par.get_param_int("MAV_SYS_ID") == sysid
+    await act.set_takeoff_altitude(altitude_m)
+    await act.arm()
+    await act.takeoff()
+
+    async def there():
+        return abs((await tel.position()).relative_altitude_m - altitude_m) < 0.3
+
+    await _poll(there, 30.0)
+    alt = (await tel.position()).relative_altitude_m
+    await act.land()
+    await _poll(lambda: _not(tel.armed), 40.0)
+    del mavsdk, cfg
+    return alt
+
+
+async def _not(fn):
+    return not await fn()
+
+
+def test_two_mavsdk_clients_fly_two_vehicles_of_ten_at_the_same_time(swarm):
+    async def both():
+        return await asyncio.gather(
+            _fly_one(swarm.mavsdk_address_of(2), 3, 3.0),
+            _fly_one(swarm.mavsdk_address_of(7), 8, 6.0))
+
+    alt3, alt8 = asyncio.run(asyncio.wait_for(both(), 120.0))
+    assert abs(alt3 - 3.0) < 0.3 and abs(alt8 - 6.0) < 0.3
+    # the others never moved: a listener on vehicle 5's API port sees it on the ground
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{swarm.api_port + 4}")
+    try:
+        pos = conn.recv_match(type="LOCAL_POSITION_NED", blocking=True, timeout=5.0)
+        assert pos is not None and abs(pos.z) < 0.01
+    finally:
+        conn.close()
+    assert swarm.proc.poll() is None
+
+
+def _sitl(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "sitl", "run", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+
+
+def _private_ports() -> list[str]:
+    api, api_local, gcs, gcs_local = free_udp_ports(4)
+    return ["--api-port-base", str(api), "--api-local-base", str(api_local), "--gcs-port",
+            str(gcs), "--gcs-local-base", str(gcs_local)]
+
+
+def _wait_control(port: int, proc: subprocess.Popen) -> ControlClient:
+    assert proc.stdout is not None
+    for _ in range(5):
+        line = proc.stdout.readline()
+        if "control udp" in line:
+            return ControlClient(port)
+    raise AssertionError(f"no control line; stderr: {proc.stderr.read() if proc.stderr else ''}")
+
+
+def _stop(proc: subprocess.Popen) -> str:
+    proc.terminate()
+    out, err = proc.communicate(timeout=15)
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err
+    return out
+
+
+def test_lockstep_step_advances_exactly_n_physics_steps():
+    (port,) = free_udp_ports(1)
+    proc = _sitl("--lockstep", "--control-port", str(port), *_private_ports())
+    try:
+        c = _wait_control(port, proc)
+        s0 = c.status()
+        assert s0["mode"] == "lockstep" and s0["physics_steps"] == 0 and s0["t_us"] == 0
+        time.sleep(0.3)
+        assert c.status()["physics_steps"] == 0   # nothing moves unless told
+        for n in (1, 3, 4, 250, 7):
+            before = c.status()
+            after = c.step(n)
+            assert after["physics_steps"] - before["physics_steps"] == n
+            assert after["t_us"] - before["t_us"] == n * 1000
+        done = c.run_until(2.0)
+        assert done["t_us"] == 2_000_000 and done["physics_steps"] == 2000
+        with pytest.raises(RuntimeError, match="integer"):
+            c.request("step", n="ten")
+        c.close()
+    finally:
+        out = _stop(proc)
+    assert "stopped at t = 2.000 s simulated (2000 physics steps)" in out
+
+
+def test_speed_factor_20_measured_over_5_simulated_seconds():
+    (port,) = free_udp_ports(1)
+    proc = _sitl("--speed-factor", "20", "--control-port", str(port), *_private_ports())
+    try:
+        c = _wait_control(port, proc)
+        c.status()
+        time.sleep(0.3)  # past start-up
+        w0, s0 = time.perf_counter(), c.status()
+        while True:
+            w1, s1 = time.perf_counter(), c.status()
+            if s1["t_us"] - s0["t_us"] >= 5_000_000:
+                break
+            time.sleep(0.01)
+        measured = (s1["t_us"] - s0["t_us"]) * 1e-6 / (w1 - w0)
+        assert 19.0 <= measured <= 21.0, measured
+        assert 19.0 <= s1["achieved_speed_factor"] <= 21.0, s1
+        c.close()
+    finally:
+        _stop(proc)
+
+
+def test_pause_and_resume_keep_a_mavsdk_client_connected():
+    (port,) = free_udp_ports(1)
+    api, api_local, gcs, gcs_local = free_udp_ports(4)
+    proc = _sitl("--speed-factor", "5", "--control-port", str(port), "--api-port-base",
+                 str(api), "--api-local-base", str(api_local), "--gcs-port", str(gcs),
+                 "--gcs-local-base", str(gcs_local))
+
+    async def run(c: ControlClient) -> None:
+        cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        mavsdk = Mavsdk(cfg)
+        await mavsdk.add_any_connection(f"udpin://0.0.0.0:{api}")
+        system = await mavsdk.first_autopilot(timeout_s=10.0)
+        assert system is not None
+        tel, par = TelemetryAsync(system), ParamAsync(system)
+        await _poll(tel.health_all_ok, 5.0)
+        paused_at = c.pause()["t_us"]
+        states = []
+        loop = asyncio.get_running_loop()
+        end = loop.time() + 5.0           # longer than MAVSDK's 3 s heartbeat timeout
+        while loop.time() < end:
+            states.append(await system.is_connected())
+            await asyncio.sleep(0.1)
+        assert all(states) and len(states) > 30
+        assert c.status()["t_us"] == paused_at          # time really stood still
+        assert await par.get_param_int("MAV_SYS_ID") == 1   # and the vehicle still answers
+        assert c.resume()["paused"] is False
+        t_before = c.status()["t_us"]
+        await asyncio.sleep(1.0)
+        assert c.status()["t_us"] - t_before > 2_000_000   # running again at 5x
+        assert await system.is_connected() and await tel.health_all_ok()
+        del mavsdk, cfg
+
+    try:
+        c = _wait_control(port, proc)
+        asyncio.run(asyncio.wait_for(run(c), 60.0))
+        c.close()
+    finally:
+        _stop(proc)
+
+
+SCENARIO = """
+vehicle = "{vehicle}"
+seed = 7
+[run]
+duration = 6.0
+[sensors]
+noise = true
+[[vehicles]]
+[[vehicles]]
+position = [0.0, 5.0, 0.0]
+[[vehicles]]
+instance = 5
+position = [4.0, -2.0, 0.0]
+yaw = 1.0
+[[setpoints]]
+t = 0.1
+kind = "arm"
+[[setpoints]]
+t = 0.2
+kind = "takeoff"
+altitude = 3.0
+[[setpoints]]
+t = 3.0
+vehicle = 5
+kind = "goto"
+position = [2.0, 1.0, -4.0]
+[[disturbances]]
+start = 4.0
+end = 4.5
+force = [1.0, 0.0, 0.0]
+frame = "world"
+"""
+
+
+def test_free_run_and_lockstep_give_identical_ground_truth_logs(tmp_path):
+    scenario = tmp_path / "swarm.toml"
+    scenario.write_text(SCENARIO.format(vehicle=ROOT / "configs" / "vehicles" / "seed_x.toml"))
+    free_log, lock_log = tmp_path / "free.csv", tmp_path / "lock.csv"
+    free = _sitl("--config", str(scenario), "--free-run", "--duration", "6",
+                 "--truth-log", str(free_log), *_private_ports())
+    out, err = free.communicate(timeout=120)
+    assert free.returncode == 0, err
+    assert "stopped at t = 6.000 s" in out
+    (port,) = free_udp_ports(1)
+    lock = _sitl("--config", str(scenario), "--lockstep", "--control-port", str(port),
+                 "--duration", "6", "--truth-log", str(lock_log), *_private_ports())
+    c = _wait_control(port, lock)
+    for n in (1, 2, 997, 3, 1, 4000):          # chunks that cut control periods anywhere
+        c.step(n)
+    try:
+        c.run_until(6.0)
+    except (RuntimeError, OSError, TimeoutError):
+        pass  # the run may end (duration reached) before the reply is sent
+    c.close()
+    lock.communicate(timeout=60)
+    assert lock.returncode == 0
+    a, b = free_log.read_bytes(), lock_log.read_bytes()
+    rows = a.decode().splitlines()
+    assert len(rows) == 1 + 3 * 6001                  # header + 3 vehicles x every physics step
+    assert {r.split(",")[1] for r in rows[1:]} == {"1", "2", "6"}
+    last = [r.split(",") for r in rows[-3:]]
+    assert float(last[0][4]) < -2.5                    # they flew: the timeline applied
+    assert a == b
