@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from sitl import __version__
-from sitl.config import ConfigError
+from sitl.config.errors import ConfigError
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -171,7 +171,51 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _boot_instances(args: argparse.Namespace) -> list[int]:
+    """The instances `sitl run` will fly, guessed cheaply (stdlib only) for the boot beacon;
+    [] when unsure (the real loader then reports any problem)."""
+    if args.instance < 0:
+        return []
+    if args.config:
+        import tomllib
+
+        try:
+            with open(args.config, "rb") as fh:
+                vehicles = tomllib.load(fh).get("vehicles")
+        except (OSError, ValueError):
+            return []
+        if vehicles:
+            if not isinstance(vehicles, list) or args.count not in (None, len(vehicles)):
+                return []
+            out = [v.get("instance", args.instance + k) if isinstance(v, dict) else None
+                   for k, v in enumerate(vehicles)]
+            ok = all(isinstance(i, int) and not isinstance(i, bool) and 0 <= i for i in out)
+            return out if ok and len(set(out)) == len(out) else []
+    return [args.instance + k for k in range(args.count or 1)]
+
+
+def _boot_beacon(args: argparse.Namespace):
+    from sitl.links.mavlink.boot import BootBeacon
+
+    beacon = BootBeacon()
+    for i in _boot_instances(args):
+        if max(args.api_local_base, args.api_port_base, args.gcs_local_base) + i > 65535:
+            break
+        beacon.announce((args.bind, args.api_local_base + i), (args.bind, args.api_port_base + i),
+                        i + 1)
+        beacon.announce((args.bind, args.gcs_local_base + i), (args.bind, args.gcs_port), i + 1)
+    return beacon
+
+
 def _cmd_run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    beacon = _boot_beacon(args)   # first: a booting HEARTBEAT within ~0.1 s of launch
+    try:
+        return _run(args, parser, beacon)
+    finally:
+        beacon.close()
+
+
+def _run(args: argparse.Namespace, parser: argparse.ArgumentParser, beacon) -> int:
     import signal
     from pathlib import Path
 
@@ -199,7 +243,7 @@ def _cmd_run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         ports=LinkPorts(args.api_port_base, args.api_local_base, args.gcs_port,
                         args.gcs_local_base, args.bind))
     try:
-        runtime, lines = build_runtime(options, scenario)
+        runtime, lines = build_runtime(options, scenario, beacon)
     except EndpointError as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)
         return 2

@@ -110,3 +110,38 @@ def test_shared_vehicle_is_reset_between_tests(pytester):
     result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "--sitl-shared",
                                            "--sitl-speed-factor", "5")
     result.assert_outcomes(passed=2)
+
+
+SWARM_TESTS = '''
+import os
+os.environ["MAVLINK20"] = "1"
+from pymavlink import mavutil
+M = mavutil.mavlink
+
+
+def test_third_vehicle_flies_alone(sitl_vehicle):
+    assert sitl_vehicle.count == 3
+    c = mavutil.mavlink_connection(sitl_vehicle.mavsdk_address_of(2).replace("udpin://", "udpin:"),
+                                   source_system=255, source_component=190)
+    hb = c.recv_match(type="HEARTBEAT", blocking=True, timeout=10)
+    assert hb.get_srcSystem() == 3
+    c.mav.param_set_send(3, 1, b"MIS_TAKEOFF_ALT", 6.0, M.MAV_PARAM_TYPE_REAL32)
+    assert c.recv_match(type="PARAM_VALUE", blocking=True, timeout=3).param_value == 6.0
+    c.close()
+
+
+def test_and_is_reset_afterwards(sitl_vehicle):
+    c = mavutil.mavlink_connection(sitl_vehicle.mavsdk_address_of(2).replace("udpin://", "udpin:"),
+                                   source_system=255, source_component=190)
+    assert c.wait_heartbeat(timeout=10)   # udpin answers whoever spoke last
+    c.mav.param_request_read_send(3, 1, b"MIS_TAKEOFF_ALT", -1)
+    assert c.recv_match(type="PARAM_VALUE", blocking=True, timeout=3).param_value == 2.5
+    c.close()
+'''
+
+
+def test_plugin_count_gives_a_swarm_and_shared_mode_resets_every_vehicle(pytester):
+    pytester.makepyfile(test_swarm=SWARM_TESTS)
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "--sitl-shared",
+                                           "--sitl-count", "3", "--sitl-speed-factor", "5")
+    result.assert_outcomes(passed=2)

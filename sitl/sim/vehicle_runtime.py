@@ -11,6 +11,7 @@ from queue import SimpleQueue
 from sitl.config.loader import Scenario
 from sitl.config.schema import HomeConfig
 from sitl.links.mavlink import px4
+from sitl.links.mavlink.boot import BootBeacon
 from sitl.links.mavlink.endpoints import EndpointSpec, UdpEndpoint, open_endpoint
 from sitl.links.mavlink.link import MavlinkLink
 from sitl.links.mavlink.messages import LinkContext, LinkProfile
@@ -57,8 +58,14 @@ def _clock_kind(options: RunOptions) -> ClockKind:
     return ClockKind.FREE_RUN if options.free_run else ClockKind.REAL_TIME
 
 
-def build_runtime(options: RunOptions, scenario: Scenario | None = None) -> tuple[Runtime, list[str]]:
-    """The simulation, its links (sockets bound) and the ready lines to print."""
+def build_runtime(options: RunOptions, scenario: Scenario | None = None,
+                  beacon: BootBeacon | None = None) -> tuple[Runtime, list[str]]:
+    """The simulation, its links (sockets bound, or taken over from the boot beacon) and the
+    ready lines to print."""
+
+    def udp(local: tuple[str, int], remote: tuple[str, int]) -> UdpEndpoint:
+        return UdpEndpoint(local, [remote], beacon.take(local) if beacon else None)
+
     members = fleet_members(scenario, options.count, options.instance)
     settings = RunSettings.of(scenario, home=options.home, ground=True)
     sim = build_fleet(members, settings, scenario.config.params if scenario else None)
@@ -75,14 +82,14 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None) -> tupl
                           home_lon_deg=lon0)
         tlog = TlogWriter(options.log_dir / f"vehicle{sysid}.tlog") if options.log_dir else None
         api_remote = (p.host, p.api_remote_base + i)
-        api = UdpEndpoint((p.host, p.api_local_base + i), [api_remote])
+        api = udp((p.host, p.api_local_base + i), api_remote)
         links.append(MavlinkLink(api, "api", k, sysid, LinkProfile.ONBOARD, ctx, inbox, execute,
                                  tlog))
         desc = [f"API udp {api.local[0]}:{api.local[1]} -> {api_remote[0]}:{api_remote[1]} "
                 f"(MAVSDK udpin://0.0.0.0:{api_remote[1]})"]
         if options.gcs_link:
             gcs_remote = (p.host, p.gcs_remote)
-            gcs = UdpEndpoint((p.host, p.gcs_local_base + i), [gcs_remote])
+            gcs = udp((p.host, p.gcs_local_base + i), gcs_remote)
             links.append(MavlinkLink(gcs, "gcs", k, sysid, LinkProfile.NORMAL, ctx, inbox,
                                      execute, tlog))
             desc.append(f"GCS udp {gcs.local[0]}:{gcs.local[1]} -> {gcs_remote[0]}:"

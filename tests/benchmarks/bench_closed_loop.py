@@ -4,8 +4,7 @@
 from __future__ import annotations
 
 import argparse
-import json
-import platform
+import sys
 import time
 from pathlib import Path
 
@@ -16,8 +15,12 @@ from sitl.physics.bodies import Integrator
 from sitl.physics.model import build_vehicle_model
 from sitl.sim.simulation import InitialState, Simulation
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from benchlib import Figures  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[2]
 SIM_S = 60.0
+TARGET = 100.0   # issue 6: >= 100x real time, one closed-loop vehicle, free run
 
 
 def ratio(integrator: Integrator, noise: bool) -> float:
@@ -41,17 +44,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--json", default="bench_closed_loop.json")
     args = ap.parse_args()
-    results = {"machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
-               "python": platform.python_version()}
+    out = Figures("closed_loop")
+    results: dict[str, float] = {}
     for integ in (Integrator.RK4, Integrator.DOCUMENT):
         for noise in (False, True):
             best = max(ratio(integ, noise) for _ in range(3))
-            key = f"closed_loop_{integ.value}_{'noise' if noise else 'clean'}_x_realtime"
-            results[key] = round(best, 1)
-            print(f"closed loop, 1 vehicle, {integ.value}, sensor noise {'on ' if noise else 'off'}:"
-                  f" {best:7.1f} x real time (target >= 100)")
-    Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
-
+            results[f"closed_loop_{integ.value}_{'noise' if noise else 'clean'}_x_realtime"] = \
+                round(best, 1)
+            out.add(f"closed loop, 1 vehicle, {integ.value}, sensor noise "
+                    f"{'on' if noise else 'off'}, free run", best, "x real time", target=TARGET)
+    out.write(args.json, **results)
 
 if __name__ == "__main__":
     main()

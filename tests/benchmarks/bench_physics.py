@@ -16,9 +16,6 @@ Prints one summary line per figure and writes all figures as JSON to --json.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -35,10 +32,14 @@ from sitl.physics import kernels  # noqa: E402
 from sitl.physics.bodies import Integrator, RigidBodies  # noqa: E402
 from sitl.physics.model import build_vehicle_model  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from benchlib import Figures  # noqa: E402
+
 DT = 1e-3
 BATCH_STEPS = 10_000
 LOOP_STEPS = 10_000
 FLEET_SIZES = (1, 100, 1000, 10_000)
+TARGET_STEPS_PER_S = 1e6      # issue 6: at N = 10 000
 FLEET_WORK = 2_000_000          # vehicle-steps per timed fleet run
 MAX_FLIGHT_STEPS = 10_000       # steps per call (10 s of flight), state reset between calls
 
@@ -125,31 +126,19 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     figures = bench(max(1, args.repeat))
+    out = Figures("physics")
     for name, f in figures.items():
-        print(f"physics {name:8s} 1 vehicle, kernel, n_steps={BATCH_STEPS} in one call: "
-              f"{f['kernel_batch_us_per_step']:8.3f} us/step")
-        print(f"physics {name:8s} 1 vehicle, kernel, n_steps=1 per call from Python: "
-              f"{f['kernel_loop_us_per_step']:8.3f} us/step")
-        print(f"physics {name:8s} 1 vehicle, RigidBodies.step(dt, 1) from Python:   "
-              f"{f['bodies_loop_us_per_step']:8.3f} us/step")
+        out.add(f"physics {name}, 1 vehicle, kernel, n_steps={BATCH_STEPS} in one call",
+                f["kernel_batch_us_per_step"], "us/step")
+        out.add(f"physics {name}, 1 vehicle, kernel, n_steps=1 per call from Python",
+                f["kernel_loop_us_per_step"], "us/step")
+        out.add(f"physics {name}, 1 vehicle, RigidBodies.step(dt, 1) from Python",
+                f["bodies_loop_us_per_step"], "us/step")
         for n, rate in f["vehicle_steps_per_s"].items():
-            print(f"physics {name:8s} N={int(n):>6d} vehicles, step(dt, n) in one call:     "
-                  f"{rate:12.4g} vehicle-steps/s")
-    result = {
-        "benchmark": "physics",
-        "dt_s": DT,
-        "figures": figures,
-        "machine": {
-            "python": platform.python_version(),
-            "numpy": np.__version__,
-            "numba": numba.__version__,
-            "platform": platform.platform(),
-            "processor": platform.processor() or platform.machine(),
-            "cpus": os.cpu_count(),
-        },
-    }
-    Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
-    print(f"wrote {args.json}")
+            out.add(f"physics {name}, N={int(n)} vehicles, step(dt, n) in one call", rate,
+                    "vehicle-steps/s", target=TARGET_STEPS_PER_S if int(n) == 10_000 else None)
+    out.write(args.json, dt_s=DT, figures=figures,
+              versions={"numpy": np.__version__, "numba": numba.__version__})
     return 0
 
 

@@ -50,13 +50,18 @@ def parse_endpoint(text: str) -> EndpointSpec:
 class UdpEndpoint:
     """A bound UDP socket that sends to fixed remotes and to every peer that talks to it."""
 
-    def __init__(self, bind: Address, remotes: list[Address]) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            self.sock.bind(bind)
-        except OSError as exc:
-            self.sock.close()
-            raise EndpointError(f"cannot bind UDP {bind[0]}:{bind[1]}: {exc.strerror}") from None
+    def __init__(self, bind: Address, remotes: list[Address],
+                 sock: socket.socket | None = None) -> None:
+        if sock is not None:   # already bound (the boot beacon's)
+            self.sock = sock
+        else:
+            self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            try:
+                self.sock.bind(bind)
+            except OSError as exc:
+                self.sock.close()
+                raise EndpointError(f"cannot bind UDP {bind[0]}:{bind[1]}: {exc.strerror}") \
+                    from None
         self.sock.setblocking(False)
         self.local = self.sock.getsockname()
         self.fixed = list(remotes)
