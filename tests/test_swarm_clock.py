@@ -171,10 +171,18 @@ def test_lockstep_step_advances_exactly_n_physics_steps():
         assert done["t_us"] == 2_000_000 and done["physics_steps"] == 2000
         with pytest.raises(RuntimeError, match="integer"):
             c.request("step", n="ten")
+        with pytest.raises(RuntimeError, match=">= 0"):
+            c.step(-3)
+        with pytest.raises(RuntimeError, match="unknown op"):
+            c.request("warp")
+        c.sock.sendto(b"\xff{not json", c.addr)            # garbage: refused, counted, alive
+        assert b"bad request" in c.sock.recv(4096)
+        after = c.step(1)
+        assert after["physics_steps"] == 2001 and after["bad_requests"] == 1
         c.close()
     finally:
         out = _stop(proc)
-    assert "stopped at t = 2.000 s simulated (2000 physics steps)" in out
+    assert "stopped at t = 2.001 s simulated (2001 physics steps)" in out
 
 
 def test_speed_factor_20_measured_over_5_simulated_seconds():

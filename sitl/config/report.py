@@ -41,7 +41,7 @@ def describe(path: str | Path) -> list[str]:
     """Resolved values of a valid vehicle or scenario file (ConfigError if it is not valid)."""
     p = Path(path)
     data = read_toml(p)
-    if "vehicle" not in data:
+    if not any(key in data for key in ("vehicle", "vehicles", "run")):
         return [f"{p}: valid vehicle file", *_vehicle_lines(load_vehicle(p))]
     sc = load_scenario(p)
     c = sc.config
@@ -70,4 +70,9 @@ def describe(path: str | Path) -> list[str]:
     for d in c.disturbances:
         lines.append(f"  disturbance          {d.start:g}-{d.end:g} s: force {d.force} N, "
                      f"moment {d.moment} N m ({d.frame})")
+    for k, (entry, (_, vpath)) in enumerate(zip(c.vehicles, sc.fleet)):
+        inst = entry.instance if entry.instance is not None else k
+        start = f"{entry.position} m NED" if entry.position is not None else "grid spot"
+        lines.append(f"  vehicle {k:<12} instance {inst} (sysid {inst + 1}), {vpath.name}, "
+                     f"start {start}, yaw {entry.yaw:g} rad")
     return lines + _vehicle_lines(sc.vehicle)

@@ -55,8 +55,9 @@ class ControlServer:
                 raise ValueError("a request is a JSON object")
         except (ValueError, UnicodeDecodeError) as exc:
             self.bad_requests += 1
-            return {"ok": False, "error": f"bad request: {exc}"}
+            return {"ok": False, "error": f"bad request: {exc}", "bad_requests": self.bad_requests}
         reply = self.clock.handle(request)
+        reply["bad_requests"] = self.bad_requests   # malformed datagrams dropped so far
         if "id" in request:
             reply["id"] = request["id"]
         return reply

@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from enum import Enum
 
 import numpy as np
 
-from sitl.physics.kernels import INTEGRATOR_DOCUMENT, INTEGRATOR_RK4, step
+from sitl.physics.kernels import INTEGRATOR_DOCUMENT, INTEGRATOR_RK4, step, step_parallel
 from sitl.physics.model import VehicleModel
 from sitl.physics.rotation import euler_to_quat
 from sitl.physics.state import EULER, OMEGA, PARAM_DIM, POS, QUAT, VEL, empty_state
+
+
+# below this many vehicle-steps per call, waking numba's worker threads costs more than it saves
+PARALLEL_MIN_VEHICLE_STEPS = 1024
 
 
 class Integrator(str, Enum):
@@ -45,6 +50,7 @@ class RigidBodies:
         self.ext_moment_frd_nm = np.zeros((n, 3))
         self.ground_d_m = np.full(n, np.nan)  # NaN: no ground
         self.contact = np.zeros(n, dtype=np.bool_)
+        self._blocks = min(os.cpu_count() or 1, n)
 
     @property
     def n(self) -> int:
@@ -61,7 +67,12 @@ class RigidBodies:
         x[OMEGA] = omega_frd_radps
 
     def step(self, dt_s: float, n_steps: int = 1) -> None:
-        """Advance all vehicles n_steps of dt_s with the current inputs held constant."""
-        step(self.state, self.params, self.alloc, self.gyro, self.rotor_speed_radps,
-             self.ext_force_frd_n, self.ext_moment_frd_nm, dt_s, n_steps, self.integrator.code,
-             self.ground_d_m, self.contact)
+        """Advance all vehicles n_steps of dt_s with the current inputs held constant
+        (large fleets on every core; small ones on the calling thread, cheaper to start)."""
+        args = (self.state, self.params, self.alloc, self.gyro, self.rotor_speed_radps,
+                self.ext_force_frd_n, self.ext_moment_frd_nm, dt_s, n_steps,
+                self.integrator.code, self.ground_d_m, self.contact)
+        if self._blocks > 1 and self.state.shape[0] * n_steps >= PARALLEL_MIN_VEHICLE_STEPS:
+            step_parallel(*args, self._blocks)
+        else:
+            step(*args)

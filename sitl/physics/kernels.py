@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from sitl.physics.rotation import euler_to_dcm, euler_to_quat, quat_to_dcm, quat_to_euler, wrap_pi
 from sitl.physics.state import (
@@ -191,15 +191,11 @@ def _ground_contact(p, x, f, ground_d, prev):
 
 
 @njit(cache=True)
-def step(state: np.ndarray, params: np.ndarray, alloc: np.ndarray, gyro: np.ndarray,
-         rotor_speed: np.ndarray, ext_force_frd: np.ndarray, ext_moment_frd: np.ndarray,
-         dt_s: float, n_steps: int, integrator: int, ground_d: np.ndarray,
-         contact: np.ndarray) -> None:
-    """Advance every vehicle n_steps of dt_s in place, rotor speeds and r, n held constant.
-
-    ground_d[i] is vehicle i's ground plane (NED down); NaN disables the ground for it.
-    contact[i] is set to whether vehicle i touches its ground after the last step.
-    """
+def _step_block(lo: int, hi: int, state: np.ndarray, params: np.ndarray, alloc: np.ndarray,
+                gyro: np.ndarray, rotor_speed: np.ndarray, ext_force_frd: np.ndarray,
+                ext_moment_frd: np.ndarray, dt_s: float, n_steps: int, integrator: int,
+                ground_d: np.ndarray, contact: np.ndarray) -> None:
+    """Vehicles lo..hi-1 of `step` (its own scratch space, so blocks may run in parallel)."""
     k1 = np.empty(STATE_DIM)
     k2 = np.empty(STATE_DIM)
     k3 = np.empty(STATE_DIM)
@@ -207,7 +203,7 @@ def step(state: np.ndarray, params: np.ndarray, alloc: np.ndarray, gyro: np.ndar
     tmp = np.empty(STATE_DIM)
     prev = np.empty(STATE_DIM)
     dcm = np.empty((3, 3))
-    for i in range(state.shape[0]):
+    for i in range(lo, hi):
         x = state[i]
         p = params[i]
         f, tx, ty, tz, om = rotor_wrench(alloc[i], gyro[i], rotor_speed[i])
@@ -225,3 +221,31 @@ def step(state: np.ndarray, params: np.ndarray, alloc: np.ndarray, gyro: np.ndar
             if use_ground:
                 touching = _ground_contact(p, x, f, ground_d[i], prev)
         contact[i] = touching
+
+
+@njit(cache=True, nogil=True)
+def step(state: np.ndarray, params: np.ndarray, alloc: np.ndarray, gyro: np.ndarray,
+         rotor_speed: np.ndarray, ext_force_frd: np.ndarray, ext_moment_frd: np.ndarray,
+         dt_s: float, n_steps: int, integrator: int, ground_d: np.ndarray,
+         contact: np.ndarray) -> None:
+    """Advance every vehicle n_steps of dt_s in place, rotor speeds and r, n held constant.
+
+    ground_d[i] is vehicle i's ground plane (NED down); NaN disables the ground for it.
+    contact[i] is set to whether vehicle i touches its ground after the last step.
+    """
+    _step_block(0, state.shape[0], state, params, alloc, gyro, rotor_speed, ext_force_frd,
+                ext_moment_frd, dt_s, n_steps, integrator, ground_d, contact)
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def step_parallel(state: np.ndarray, params: np.ndarray, alloc: np.ndarray, gyro: np.ndarray,
+                  rotor_speed: np.ndarray, ext_force_frd: np.ndarray,
+                  ext_moment_frd: np.ndarray, dt_s: float, n_steps: int, integrator: int,
+                  ground_d: np.ndarray, contact: np.ndarray, n_blocks: int) -> None:
+    """`step` with the vehicles cut into n_blocks blocks run on numba's threads (same results:
+    vehicles are independent)."""
+    n = state.shape[0]
+    for b in prange(n_blocks):
+        _step_block(b * n // n_blocks, (b + 1) * n // n_blocks, state, params, alloc, gyro,
+                    rotor_speed, ext_force_frd, ext_moment_frd, dt_s, n_steps, integrator,
+                    ground_d, contact)
