@@ -7,6 +7,7 @@ the setpoint row that the cascaded controller (sitl.autopilot.control) tracks.
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Sequence
 from enum import Enum
 
@@ -24,13 +25,31 @@ from sitl.autopilot.setpoint import (
 )
 from sitl.autopilot.trajectory import LineTrajectory, Limits, YawTrajectory
 from sitl.physics.model import VehicleModel
-from sitl.physics.state import POS, POS_D, VEL, YAW
+from sitl.physics.state import POS, POS_D, VEL, VEL_D, VEL_E, VEL_N, YAW
 from sitl.sensors.geo import geodetic_to_ned
 
 ORIGIN_DEFAULT = (47.397742, 8.545594, 488.0)   # geodetic of the NED origin (PX4 SITL's home)
 MAX_INSTANT_ITEMS = 16   # mission items without motion processed in one tick (DO_JUMP loops)
 
 ARRIVED_RADIUS_M = 0.1  # takeoff complete once the vehicle is this close to the target
+
+# The per-tick path writes plain floats into the setpoint row.  A trajectory setpoint fills
+# columns 0..11 (kind, pos, vel, acc, yaw, yaw rate): one struct.pack_into of the float64 row
+# costs less than half of twelve numpy item assignments, and stores the same bits.
+_KIND_OFF = float(SetpointKind.OFF)
+_KIND_IDLE = float(SetpointKind.IDLE)
+_KIND_TRAJECTORY = float(SetpointKind.TRAJECTORY)
+_SP_PD, _SP_VD, _SP_AD = SP_POS.start + 2, SP_VEL.start + 2, SP_ACC.start + 2
+assert (SP_KIND, SP_POS.start, SP_VEL.start, SP_ACC.start, SP_YAW, SP_YAWRATE) == \
+    (0, 1, 4, 7, 10, 11), "the trajectory setpoint columns moved: update _pack_trajectory"
+_pack_trajectory = struct.Struct("@12d").pack_into
+_F64 = np.dtype(np.float64)
+_NAN = math.nan
+# enum members the tick compares against, as module names: in Python 3.11 each lookup of a
+# member on its class (FlightMode.HOLD) costs ~65 ns, and the tick made about eight
+_OFFBOARD, _MISSION, _TAKEOFF = FlightMode.OFFBOARD, FlightMode.MISSION, FlightMode.TAKEOFF
+_LAND, _RTL = FlightMode.LAND, FlightMode.RTL
+_ACTIVE = ms.MissionState.ACTIVE
 
 
 class _RtlPhase(Enum):
@@ -84,7 +103,11 @@ class Autopilot:
         self._mission_takeoff = False
         self._jumps: dict[int, int] = {}
         self._land_phase = False
-        self._limits_cache: tuple | None = None
+        # per-tick values derived from the parameters, re-read when params.version moves
+        self._limits_cache: tuple[int, bool, float | None, Limits] | None = None
+        self._param_version = -1
+        self._yaw_rate_max_radps = 0.0
+        self._weight_n = model.mass_kg * model.gravity_mps2   # the model is frozen
 
     # ----------------------------------------------------------------- state the outside reads
     @property
@@ -313,7 +336,7 @@ class Autopilot:
         items = self.plan.items[0]
         if self._mission_takeoff:
             if self._traj is not None and self._traj.arrived and self._est is not None and \
-                    abs(float(self._est[POS_D]) - self._traj.target_ned_m[2]) < ARRIVED_RADIUS_M:
+                    abs(float(self._est[POS_D]) - self._traj.target[2]) < ARRIVED_RADIUS_M:
                 self._mission_takeoff = False
             return
         for _ in range(MAX_INSTANT_ITEMS):
@@ -379,7 +402,7 @@ class Autopilot:
                         assert self._traj is not None
                         target = self._item_ned(it)
                         self._traj.set_target(np.array([target[0], target[1],
-                                                        self._traj.target_ned_m[2]]))
+                                                        self._traj.target[2]]))
                 self._land_phase = cmd == ms.NAV_LAND and not (it.x or it.y)
             if self.landed:
                 self._advance()
@@ -519,12 +542,15 @@ class Autopilot:
 
     def _limits(self, speed_xy: float | None = None) -> Limits:
         p = self.params
-        up = p["MPC_TKO_SPEED"] if self.mode is FlightMode.TAKEOFF else p["MPC_Z_VEL_MAX_UP"]
-        key = (speed_xy or p["MPC_XY_CRUISE"], up, p["MPC_Z_VEL_MAX_DN"], p["MPC_ACC_HOR"],
-               p["MPC_ACC_UP_MAX"], p["MPC_ACC_DOWN_MAX"])
-        if self._limits_cache is None or self._limits_cache[0] != key:
-            self._limits_cache = (key, Limits(*key))
-        return self._limits_cache[1]
+        takeoff = self.mode is _TAKEOFF
+        c = self._limits_cache
+        # the limits only change with the parameters, the mode (takeoff or not) and speed_xy
+        if c is None or c[0] != p.version or c[1] is not takeoff or c[2] != speed_xy:
+            up = p["MPC_TKO_SPEED"] if takeoff else p["MPC_Z_VEL_MAX_UP"]
+            lim = Limits(speed_xy or p["MPC_XY_CRUISE"], up, p["MPC_Z_VEL_MAX_DN"],
+                         p["MPC_ACC_HOR"], p["MPC_ACC_UP_MAX"], p["MPC_ACC_DOWN_MAX"])
+            self._limits_cache = c = (p.version, takeoff, speed_xy, lim)
+        return c[3]
 
     def _start_line(self, pos: np.ndarray, vel: np.ndarray, target: np.ndarray) -> None:
         self._traj = LineTrajectory(pos, vel)
@@ -559,43 +585,48 @@ class Autopilot:
     def update(self, t_us: int, dt_s: float, est: np.ndarray, thrust_n: float,
                sp: np.ndarray) -> None:
         """One control tick: read the estimate row, write the setpoint row sp."""
-        self._t_s = t_us * 1e-6
+        # (hot: runs for every vehicle every tick, so plain floats and few attribute lookups)
+        self._t_s = t_s = t_us * 1e-6
         self._est = est
         if self._pending_air_start:
             self._pending_air_start = False
             self._traj = LineTrajectory(est[POS])
             self._yaw = YawTrajectory(float(est[YAW]))
-        height = self.ground_d_m - float(est[POS_D])
-        speed = math.sqrt(float(est[VEL.start]) ** 2 + float(est[VEL.start + 1]) ** 2
-                          + float(est[VEL.start + 2]) ** 2)
-        was_landed = self.landed
-        weight = self.model.mass_kg * self.model.gravity_mps2
-        below = not (thrust_n == thrust_n) or thrust_n < 0.9 * weight
-        self.land_detector.update(dt_s, height, speed, self.armed, below)
-        if was_landed and not self.landed:
+        e = est.tolist()
+        height = self.ground_d_m - e[POS_D]
+        speed = math.sqrt(e[VEL_N] ** 2 + e[VEL_E] ** 2 + e[VEL_D] ** 2)
+        ld = self.land_detector
+        was_landed = ld.landed
+        below = not (thrust_n == thrust_n) or thrust_n < 0.9 * self._weight_n
+        ld.update(dt_s, height, speed, self.armed, below)
+        landed = ld.landed
+        if was_landed and not landed:
             self._has_flown = True
-        if not was_landed and self.landed:
-            self._landed_at_s = self._t_s
+        if not was_landed and landed:
+            self._landed_at_s = t_s
             self._notice("Landing detected")
-        self._auto_disarm()
-        sp[:] = np.nan
+        if self.armed and landed:  # (_auto_disarm does nothing otherwise)
+            self._auto_disarm()
+        sp.fill(_NAN)
         if not self.armed:
-            sp[SP_KIND] = SetpointKind.OFF
+            sp[SP_KIND] = _KIND_OFF
             return
-        if self.mode is FlightMode.OFFBOARD and not self.offboard_alive:
-            self._offboard_failsafe()
-        if self.mode is FlightMode.OFFBOARD and self._direct is not None:
-            sp[: len(self._direct)] = self._direct
-            return
-        if self.mode is FlightMode.MISSION and self.mission_state is ms.MissionState.ACTIVE:
+        if self.mode is _OFFBOARD:
+            if not self.offboard_alive:
+                self._offboard_failsafe()
+            if self.mode is _OFFBOARD and self._direct is not None:
+                sp[: len(self._direct)] = self._direct
+                return
+        active = self.mode is _MISSION and self.mission_state is _ACTIVE
+        if active:
             if not (self.landed and not self._mission_takeoff and self._item_started is None
                     and self.mission_seq < len(self.plan.items[0])
                     and self.plan.items[0][self.mission_seq].command != ms.NAV_TAKEOFF):
                 self._mission_tick(height)
-        if self.landed and self.mode is not FlightMode.TAKEOFF and not (
-                self.mode is FlightMode.MISSION and self.mission_state is ms.MissionState.ACTIVE
-                and (self._mission_takeoff or self._item_started is not None)):
-            sp[SP_KIND] = SetpointKind.IDLE
+                active = self.mode is _MISSION and self.mission_state is _ACTIVE
+        if ld.landed and self.mode is not _TAKEOFF and not (
+                active and (self._mission_takeoff or self._item_started is not None)):
+            sp[SP_KIND] = _KIND_IDLE
             return
         self._navigate(dt_s, height, sp)
 
@@ -643,27 +674,32 @@ class Autopilot:
             self._enter_hold()
             traj, yaw = self._traj, self._yaw
         assert traj is not None and yaw is not None
-        lim = self._limits(self._speed_xy)
-        traj.update(dt_s, lim)
-        yaw.update(dt_s, math.radians(self.params["MPC_YAWRAUTO_MAX"]))
-        sp[SP_KIND] = SetpointKind.TRAJECTORY
-        sp[SP_POS] = traj.pos_ned_m
-        sp[SP_VEL] = traj.vel_ned_mps
-        sp[SP_ACC] = traj.acc_ned_mps2
-        sp[SP_YAW] = yaw.yaw_rad
-        sp[SP_YAWRATE] = yaw.rate_radps
-        descending = self.mode is FlightMode.LAND or (
-            self.mode is FlightMode.RTL and self._rtl_phase is _RtlPhase.LAND) or (
-            self.mode is FlightMode.MISSION and self._mission_landing())
+        if self.params.version != self._param_version:
+            self._param_version = self.params.version
+            self._yaw_rate_max_radps = math.radians(self.params["MPC_YAWRAUTO_MAX"])
+        if not traj.at_rest:  # (at rest, update neither moves nor reads the limits)
+            traj.update(dt_s, self._limits(self._speed_xy))
+        yaw.update(dt_s, self._yaw_rate_max_radps)
+        (pn, pe, pd), (vn, ve, vd), (an, ae, ad) = traj.pos, traj.vel, traj.acc
+        if sp.dtype is _F64 and sp.flags.c_contiguous:  # (the rows of Simulation.setpoints)
+            _pack_trajectory(sp, 0, _KIND_TRAJECTORY, pn, pe, pd, vn, ve, vd, an, ae, ad,
+                             yaw.yaw_rad, yaw.rate_radps)
+        else:
+            sp[:SP_YAWRATE + 1] = (_KIND_TRAJECTORY, pn, pe, pd, vn, ve, vd, an, ae, ad,
+                                   yaw.yaw_rad, yaw.rate_radps)
+        mode = self.mode
+        descending = mode is _LAND or (mode is _RTL and self._rtl_phase is _RtlPhase.LAND) or (
+            mode is _MISSION and self._mission_landing())
         if descending:
-            sp[SP_POS.start + 2] = np.nan
-            sp[SP_VEL.start + 2] = self._descent_speed(height_m)
-            sp[SP_ACC.start + 2] = np.nan
-        if self.mode is FlightMode.TAKEOFF and traj.arrived and self._est is not None and \
-                abs(float(self._est[POS_D]) - traj.target_ned_m[2]) < ARRIVED_RADIUS_M:
+            sp[_SP_PD] = _NAN
+            sp[_SP_VD] = self._descent_speed(height_m)
+            sp[_SP_AD] = _NAN
+        if mode is _TAKEOFF and traj.arrived and self._est is not None and \
+                abs(float(self._est[POS_D]) - traj.target[2]) < ARRIVED_RADIUS_M:
             self._notice("Takeoff complete")
             self._set_mode(FlightMode.HOLD)
-        elif (self.mode is FlightMode.RTL or self._mission_rtl()) and traj.arrived:
+        elif (mode is _RTL or (self.mission_state is _ACTIVE and self._mission_rtl())) \
+                and traj.arrived:
             if self._rtl_phase is _RtlPhase.CLIMB:
                 self._rtl_phase = _RtlPhase.RETURN
                 traj.set_target(np.array([self.home_ned_m[0], self.home_ned_m[1],

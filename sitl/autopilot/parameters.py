@@ -51,6 +51,9 @@ class Parameters:
         self._defs = definitions()
         self._values: dict[str, float] = {n: d.default for n, d in self._defs.items()}
         self._listeners: list[Callable[[str, float], None]] = []
+        # bumps at every accepted set: per-tick readers cache derived values against it
+        # (cheaper than a listener, and nothing to unsubscribe when an autopilot is replaced)
+        self.version = 0
         for name, value in (overrides or {}).items():
             self.set(name, value)
 
@@ -89,6 +92,7 @@ class Parameters:
         if not d.min <= v <= d.max:
             raise ParamError(f"{name}: {value!r} is outside [{d.min:g}, {d.max:g}] {d.unit}".strip())
         self._values[name] = v
+        self.version += 1
         for listener in self._listeners:
             listener(name, v)
         return v

@@ -145,13 +145,14 @@ class Simulation:
         self.sensors.sample(self.t_us, truth, self._accel_ned, self.bodies.params[:, P_GRAVITY])
         self.estimator.update(self.t_us, dt_ctrl_s, truth, self.sensors)
         est = self.estimator.estimate
-        for i, ap in enumerate(self.autopilots):
-            ap.update(self.t_us, dt_ctrl_s, est[i], float(self.ctrl_out[i, O_THRUST_N]),
-                      self.setpoints[i])
+        # (per vehicle: rows by iteration, last thrusts as floats in one go; same values)
+        for ap, est_i, sp_i, thrust_n in zip(self.autopilots, est, self.setpoints,
+                                             self.ctrl_out[:, O_THRUST_N].tolist()):
+            ap.update(self.t_us, dt_ctrl_s, est_i, thrust_n, sp_i)
         control.update(est, self.setpoints, self.gains, self.bodies.params, self.mix,
                        self.n_rotors, self.speed_min, self.speed_max, self.thrust_max,
                        self.ctrl_mem, dt_ctrl_s, self.bodies.rotor_speed_radps, self.ctrl_out)
-        armed = np.fromiter((ap.armed for ap in self.autopilots), np.bool_, self.n)
+        armed = np.fromiter([ap.armed for ap in self.autopilots], np.bool_, self.n)
         self.battery.update(dt_ctrl_s, self.bodies.rotor_speed_radps, self._cm, armed)
         dt_s = self.physics_dt_us * 1e-6
         if step_hook is None:
