@@ -194,15 +194,16 @@ class Simulation:
         est = self.estimator.estimate
         if self._shifted:
             est[:, POS_N:POS_E + 1] -= self.origin_ne_m
-        for i, ap in enumerate(self.autopilots):
-            ap.update(self.t_us, dt_ctrl_s, est[i], float(self.ctrl_out[i, O_THRUST_N]),
-                      self.setpoints[i])
+        # (per vehicle: rows by iteration, last thrusts as floats in one go; same values)
+        for ap, est_i, sp_i, thrust_n in zip(self.autopilots, est, self.setpoints,
+                                             self.ctrl_out[:, O_THRUST_N].tolist()):
+            ap.update(self.t_us, dt_ctrl_s, est_i, thrust_n, sp_i)
         control.update(est, self.setpoints, self.gains, self.bodies.params, self.mix,
                        self.n_rotors, self.speed_min, self.speed_max, self.thrust_max,
                        self.ctrl_mem, dt_ctrl_s, self.bodies.rotor_speed_radps, self.ctrl_out)
         if self._faulty:  # a failed or degraded motor spins at a fraction of its command
             self.bodies.rotor_speed_radps *= self.rotor_health
-        armed = np.fromiter((ap.armed for ap in self.autopilots), np.bool_, self.n)
+        armed = np.fromiter([ap.armed for ap in self.autopilots], np.bool_, self.n)
         self.battery.update(dt_ctrl_s, self.bodies.rotor_speed_radps, self._cm, armed)
 
     def set_rotor_health(self, i: int, rotor: int, factor: float) -> None:
