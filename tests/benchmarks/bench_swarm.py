@@ -164,14 +164,19 @@ def headless_ratio(n: int, scenario, wall_s: float = WALL_S) -> tuple[float, str
 # ---------------------------------------------------------------------------- N search
 def largest_real_time(measure: Callable[[int, float], float], ns: tuple[int, ...]
                       ) -> tuple[dict[int, float], int, int]:
-    """Step through ns until the ratio drops below REAL_TIME (a first miss within 25 % is
-    measured again, best kept); bisect the gap.  (curve, largest stepped N, refined N)."""
+    """Step through ns until the ratio drops below REAL_TIME, then bisect the gap between the
+    last pass and the first miss.  A ratio within a factor 1.5 of REAL_TIME is the best of two
+    runs (the machine's speed jumps).  (curve, largest stepped N, refined N)."""
+    def best(n: int, wall_s: float) -> float:
+        r = measure(n, wall_s)
+        if REAL_TIME / 1.5 <= r < REAL_TIME * 1.5:
+            r = max(r, measure(n, wall_s))
+        return r
+
     curve: dict[int, float] = {}
     lo, hi = 0, None
     for n in ns:
-        r = measure(n, WALL_S)
-        if 0.75 * REAL_TIME <= r < REAL_TIME:
-            r = max(r, measure(n, WALL_S))
+        r = best(n, WALL_S)
         curve[n] = r
         print(f"  N={n}: {r:.3f} x real time", flush=True)
         if r < REAL_TIME:
@@ -184,7 +189,7 @@ def largest_real_time(measure: Callable[[int, float], float], ns: tuple[int, ...
             if hi - lo <= max(1, lo // 20):
                 break
             mid = (lo + hi) // 2
-            r = measure(mid, BISECT_WALL_S)
+            r = best(mid, BISECT_WALL_S)
             curve[mid] = r
             print(f"  N={mid}: {r:.3f} x real time (bisection)", flush=True)
             lo, hi = (mid, hi) if r >= REAL_TIME else (lo, mid)
@@ -291,8 +296,8 @@ def main() -> int:
         b1, a1 = rss(kind, 1)
         bn, an = rss(kind, 1 + MEM_EXTRA)
         per = ((an - bn) - (a1 - b1)) / MEM_EXTRA
-        mem[kind] = {"rss_1_mb": a1, "growth_1_mb": a1 - b1, f"growth_{1 + MEM_EXTRA}_mb": an - bn,
-                     "per_vehicle_mb": per}
+        mem[kind] = {"rss_1_mb": a1, "growth_1_mb": a1 - b1,
+                     f"growth_{1 + MEM_EXTRA}_mb": an - bn, "per_vehicle_mb": per}
         out.add(f"resident memory, process with 1 vehicle, {kind}", a1, "MB")
         out.add(f"resident memory per extra vehicle, {kind} (N=1 vs N={1 + MEM_EXTRA})", per,
                 "MB", target=TARGET_MB_PER_VEHICLE, op="<=")

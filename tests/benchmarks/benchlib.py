@@ -24,7 +24,8 @@ def machine_info() -> dict[str, Any]:
             "date": time.strftime("%Y-%m-%d %H:%M:%S %z")}
 
 
-def _fmt(value: float) -> str:
+def fmt(value: float) -> str:
+    """A figure, compactly: 3 significant digits, thousands separators, exponents past 1e5."""
     if value == 0 or 0.01 <= abs(value) < 1e5:
         return f"{value:.3g}" if abs(value) < 10 else f"{value:,.1f}".rstrip("0").rstrip(".")
     return f"{value:.3g}"
@@ -43,15 +44,15 @@ class Figures:
         met = None
         if value is not None and target is not None:
             met = value >= target if op == ">=" else value <= target
-        text = "n/a" if value is None else f"{_fmt(value)}{(' ' + unit) if unit else ''}"
+        text = "n/a" if value is None else f"{fmt(value)}{(' ' + unit) if unit else ''}"
         line = f"{name}: {text}"
         if target is not None:
-            line += f"  (target {op} {_fmt(target)})"
+            line += f"  (target {op} {fmt(target)})"
             if value is None:
                 line += "  MISSED (no figure)"
             elif not met:
                 gap = abs(target - value)
-                line += f"  MISSED by {_fmt(gap)}{(' ' + unit) if unit else ''}"
+                line += f"  MISSED by {fmt(gap)}{(' ' + unit) if unit else ''}"
                 if target:
                     line += f" ({100 * gap / abs(target):.0f} %)"
         if note:
