@@ -157,3 +157,13 @@ def test_sitl_run_with_a_bad_vehicle_list_exits_2_naming_file_and_key(tmp_path):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and str(path) in lines[0] and "--count 3" in lines[0], lines
+
+
+def test_sitl_run_refuses_more_vehicles_than_mavlink_system_ids():
+    proc = subprocess.run([sys.executable, "-m", "sitl", "run", "--count", "251"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "sitl: error: MAVLink system ids go up to 250: instance 250 would be system id 251; "
+        "fly at most 250 vehicles per MAVLink world (more: sitl.api)"]
+    assert len(Sim(count=300).vehicles) == 300    # headless fleets have no such limit

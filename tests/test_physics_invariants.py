@@ -126,3 +126,29 @@ def test_quaternion_and_euler_forms_agree_through_a_60_degree_roll():
         d[:, 6:9] = wrap(d[:, 6:9])
         assert np.abs(d[:, 6:12]).max() < tol_att, integrator
         assert np.abs(d).max() < tol_all, integrator
+
+
+# --- one implementation for 1 and N vehicles ---------------------------------------------------
+@pytest.mark.parametrize("integrator", ["rk4", "document"])
+def test_parallel_blocks_give_the_serial_result_bit_for_bit(integrator):
+    """Large fleets run the same per-vehicle code in blocks on numba's threads."""
+    from sitl.physics.kernels import step, step_parallel
+
+    n = 301
+    runs = []
+    for kernel in ("serial", "parallel"):
+        b = RigidBodies([model("seed_x")] * n, Integrator(integrator))
+        r = np.random.default_rng(5)
+        for i in range(n):
+            b.set_state(i, r.normal(size=3), r.normal(size=3), r.normal(size=3) * 0.3,
+                        r.normal(size=3))
+        b.rotor_speed_radps[:] = r.uniform(300, 700, size=b.rotor_speed_radps.shape)
+        b.ground_d_m[:] = np.where(np.arange(n) % 2 == 0, 0.5, np.nan)
+        args = (b.state, b.params, b.alloc, b.gyro, b.rotor_speed_radps, b.ext_force_frd_n,
+                b.ext_moment_frd_nm, 1e-3, 50, b.integrator.code, b.ground_d_m, b.contact)
+        if kernel == "serial":
+            step(*args)
+        else:
+            step_parallel(*args, 7)
+        runs.append((b.state.copy(), b.contact.copy()))
+    assert np.array_equal(runs[0][0], runs[1][0]) and np.array_equal(runs[0][1], runs[1][1])

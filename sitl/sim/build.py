@@ -15,6 +15,7 @@ from sitl.physics.model import VehicleModel, build_vehicle_model
 from sitl.sim.simulation import InitialState, Simulation
 
 GRID_SPACING_M = 3.0   # spawn grid: rotor tips of neighbours stay metres apart
+MAX_MAVLINK_SYSID = 250  # PX4's MAV_SYS_ID range; larger fleets fly headless (API, Zenoh)
 
 
 @dataclass(frozen=True)
@@ -115,12 +116,14 @@ def fleet_members(scenario: Scenario | None, count: int | None = None,
 
 def build_fleet(members: list[FleetMember], settings: RunSettings,
                 params: dict[str, float] | None = None) -> Simulation:
-    """A Simulation of every member; each gets its own parameters with MAV_SYS_ID = sysid."""
+    """A Simulation of every member; each gets its own parameters with MAV_SYS_ID = sysid
+    (where MAVLink can carry it: up to 250)."""
     models, all_params = [], []
     built: dict[int, VehicleModel] = {}   # one model per distinct vehicle file
     for m in members:
         p = Parameters(params or {})
-        p.set("MAV_SYS_ID", m.sysid)
+        if m.sysid <= MAX_MAVLINK_SYSID:
+            p.set("MAV_SYS_ID", m.sysid)
         all_params.append(p)
         if id(m.vehicle) not in built:
             built[id(m.vehicle)] = build_vehicle_model(m.vehicle)

@@ -96,7 +96,15 @@ class Runtime:
 
     def _publish(self) -> None:
         sim = self.sim
+        t_us = sim.t_us
         for i, links in self._by_vehicle.items():
+            ap = sim.autopilots[i]
+            alive, start_ok = False, False
+            for link in links:  # offboard liveness, judged on the clients' wall clock
+                if link.offboard.active:
+                    a, s = link.offboard.state(ap.params["COM_OF_LOSS_T"])
+                    alive, start_ok = alive or a, start_ok or s
+            ap.set_offboard_signal(alive, start_ok)
             cache: list = []
 
             def snapshot(i: int = i, cache: list = cache):
@@ -104,28 +112,31 @@ class Runtime:
                     cache.append(sim.snapshot(i))
                 return cache[0]
 
-            ap = sim.autopilots[i]
-            alive, start_ok = False, False
-            for link in links:  # offboard liveness, judged on the clients' wall clock
-                a, s = link.offboard.state(ap.params["COM_OF_LOSS_T"])
-                alive, start_ok = alive or a, start_ok or s
-            ap.set_offboard_signal(alive, start_ok)
-            notices = list(ap.events)
-            ap.events.clear()
-            reached = list(ap.mission_reached)
-            ap.mission_reached.clear()
-            mission_changed = ap.mission_changed
-            ap.mission_changed = False
-            built: dict = {}
+            built: dict = {}   # this tick's messages, shared by the vehicle's links
             for link in links:
-                link.on_tick(sim.t_us, snapshot, built)
-                link.missions.tick()
-                for notice in notices:
-                    link.statustext(notice)
-                for seq in reached:
-                    link.send(mav.MAVLink_mission_item_reached_message(seq))
-                if mission_changed or reached:
-                    link.send(mission_current(snapshot(), link.ctx))
+                if link.due(t_us):
+                    link.on_tick(t_us, snapshot, built)
+                if link.missions.busy:
+                    link.missions.tick()
+            if ap.events or ap.mission_reached or ap.mission_changed:
+                self._notify(ap, links, snapshot)
+
+    @staticmethod
+    def _notify(ap, links: list[MavlinkLink], snapshot: Callable) -> None:
+        """STATUSTEXTs, mission items reached and MISSION_CURRENT, to every link of a vehicle."""
+        notices = list(ap.events)
+        ap.events.clear()
+        reached = list(ap.mission_reached)
+        ap.mission_reached.clear()
+        mission_changed = ap.mission_changed
+        ap.mission_changed = False
+        for link in links:
+            for notice in notices:
+                link.statustext(notice)
+            for seq in reached:
+                link.send(mav.MAVLink_mission_item_reached_message(seq))
+            if mission_changed or reached:
+                link.send(mission_current(snapshot(), link.ctx))
 
     def run(self) -> None:
         """Run until stop() or end_us (blocks the calling thread, which becomes the simulation

@@ -104,6 +104,9 @@ class Simulation:
         self.physics_steps = 0
         self.rotor_health = np.ones((n, r))
         self._faulty = False
+        self._frame_key: tuple[int, int] | None = None
+        self._frame: tuple = ()
+        self._frame_gen = 0            # bumped when state changes without time passing
 
     def _new_autopilot(self, i: int) -> Autopilot:
         ini = self.initial[i]
@@ -131,6 +134,7 @@ class Simulation:
         self._prev_vel[i] = self.bodies.state[i, VEL]
         self._accel_ned[i] = 0.0
         self.autopilots[i] = self._new_autopilot(i)
+        self._frame_gen += 1
 
     def _param_listener(self, i: int) -> Callable[[str, float], None]:
         def on_change(name: str, _value: float) -> None:
@@ -216,9 +220,26 @@ class Simulation:
         self.rotor_health[i, rotor] = factor
         self._faulty = bool((self.rotor_health != 1.0).any())
 
+    def _telemetry_frame(self) -> tuple:
+        """Copies of every per-vehicle array telemetry reads, made once per sim time for all
+        vehicles (one C-level copy instead of a dozen small ones per vehicle)."""
+        key = (self.t_us, self._frame_gen)
+        if self._frame_key != key:
+            s, b, bd = self.sensors, self.battery, self.bodies
+            self._frame = (
+                self.estimator.estimate.copy(), bd.state.copy(), s.accel_frd_mps2.copy(),
+                s.gyro_frd_radps.copy(), s.mag_frd_gauss.copy(), s.baro_pressure_pa.tolist(),
+                s.baro_alt_m.tolist(), s.gps_lat_deg.tolist(), s.gps_lon_deg.tolist(),
+                s.gps_alt_m.tolist(), s.gps_vel_ned_mps.copy(), s.gps_fix_type.tolist(),
+                s.gps_satellites.tolist(), s.gps_eph_m.tolist(), bd.rotor_speed_radps.copy(),
+                self.setpoints.copy(), self.ctrl_out.copy(), b.voltage_v.tolist(),
+                b.current_a.tolist(), b.consumed_mah.tolist(), b.capacity_mah.tolist())
+            self._frame_key = key
+        return self._frame
+
     def snapshot(self, i: int) -> VehicleSnapshot:
         """An immutable picture of vehicle i now (for telemetry)."""
-        s, ap, b = self.sensors, self.autopilots[i], self.battery
+        ap = self.autopilots[i]
         home_ned = ap.home_ned_m
         key = (home_ned[0], home_ned[1], home_ned[2])
         geo = self._home_geo.get(i)
@@ -226,19 +247,15 @@ class Simulation:
             geo = self._home_geo[i] = (key, ned_to_geodetic(*key, *ap.origin))
         lat, lon, alt = geo[1]
         m = self.models[i]
+        (est, truth, accel, gyro, mag, baro_p, baro_alt, gps_lat, gps_lon, gps_alt, gps_vel,
+         fix, sats, eph, rotors, sps, outs, volt, amps, used, capacity) = self._telemetry_frame()
         return VehicleSnapshot(
-            i, self.t_us, self.estimator.estimate[i].copy(), self.bodies.state[i].copy(),
-            s.accel_frd_mps2[i].copy(), s.gyro_frd_radps[i].copy(), s.mag_frd_gauss[i].copy(),
-            s.baro_pressure_pa[i].item(), s.baro_alt_m[i].item(), s.gps_lat_deg[i].item(),
-            s.gps_lon_deg[i].item(), s.gps_alt_m[i].item(), s.gps_vel_ned_mps[i].copy(),
-            s.gps_fix_type[i].item(), s.gps_satellites[i].item(), s.gps_eph_m[i].item(),
-            self.bodies.rotor_speed_radps[i, : m.n_rotors].copy(), m.max_speed_radps,
-            self.setpoints[i].copy(), self.ctrl_out[i].copy(), ap.armed, ap.mode,
-            ap.landed_state, ap.can_arm, home_ned.copy(), lat, lon, alt,
-            b.voltage_v[i].item(), b.current_a[i].item(), b.consumed_mah[i].item(),
-            min(1.0, max(0.0, 1.0 - b.consumed_mah[i].item() / b.capacity_mah[i].item())),
-            m.battery_cells, m.max_thrust_n, ap.mission_seq, len(ap.plan.items[0]),
-            int(ap.mission_state))
+            i, self.t_us, est[i], truth[i], accel[i], gyro[i], mag[i], baro_p[i], baro_alt[i],
+            gps_lat[i], gps_lon[i], gps_alt[i], gps_vel[i], fix[i], sats[i], eph[i],
+            rotors[i, : m.n_rotors], m.max_speed_radps, sps[i], outs[i], ap.armed, ap.mode,
+            ap.landed_state, ap.can_arm, home_ned.copy(), lat, lon, alt, volt[i], amps[i],
+            used[i], min(1.0, max(0.0, 1.0 - used[i] / capacity[i])), m.battery_cells,
+            m.max_thrust_n, ap.mission_seq, len(ap.plan.items[0]), int(ap.mission_state))
 
     def run_until(self, t_us: int, step_hook: StepHook | None = None,
                   pacer: Pacer | None = None) -> None:

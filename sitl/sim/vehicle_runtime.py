@@ -16,7 +16,9 @@ from sitl.links.mavlink.endpoints import EndpointSpec, UdpEndpoint, open_endpoin
 from sitl.links.mavlink.link import MavlinkLink
 from sitl.links.mavlink.messages import LinkContext, LinkProfile
 from sitl.links.tlog import TlogWriter
-from sitl.sim.build import RunSettings, build_fleet, default_vehicle, fleet_members
+from sitl.sim.build import (
+    MAX_MAVLINK_SYSID, RunSettings, build_fleet, default_vehicle, fleet_members,
+)
 from sitl.sim.clock import ClockKind
 from sitl.sim.clock_control import ClockControl
 from sitl.sim.commands import execute
@@ -67,6 +69,11 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
         return UdpEndpoint(local, [remote], beacon.take(local) if beacon else None)
 
     members = fleet_members(scenario, options.count, options.instance)
+    too_high = [m.instance for m in members if m.sysid > MAX_MAVLINK_SYSID]
+    if too_high:
+        raise ValueError(f"MAVLink system ids go up to {MAX_MAVLINK_SYSID}: instance "
+                         f"{too_high[0]} would be system id {too_high[0] + 1}; fly at most "
+                         f"{MAX_MAVLINK_SYSID} vehicles per MAVLink world (more: sitl.api)")
     settings = RunSettings.of(scenario, home=options.home, ground=True)
     sim = build_fleet(members, settings, scenario.config.params if scenario else None)
     wall_epoch_us = int(time.time() * 1e6)

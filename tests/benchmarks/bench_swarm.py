@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import cProfile
-import dataclasses
 import pstats
 import subprocess
 import sys
@@ -127,21 +126,10 @@ def hover_scenario():
 
 
 def headless_fleet(n: int, scenario):
-    """(Simulation of n vehicles hovering armed at 5 m, note).  Through sitl.api.Sim; if Sim
-    refuses n (system ids stop at 250), the same fleet with the instances (and so system ids)
-    repeating, which headless flight does not use."""
+    """(Simulation of n vehicles hovering armed at 5 m, note), through sitl.api.Sim."""
     from sitl.api import Sim
-    from sitl.autopilot.parameters import ParamError
-    from sitl.sim.build import RunSettings, build_fleet, fleet_members
 
-    try:
-        return Sim(scenario, count=n).simulation, ""
-    except ParamError as exc:
-        members = [dataclasses.replace(m, instance=m.instance % 250)
-                   for m in fleet_members(scenario, n)]
-        sim = build_fleet(members, RunSettings.of(scenario, ground=True),
-                          scenario.config.params)
-        return sim, f"Sim(count={n}) refused ({exc}): built with repeated system ids"
+    return Sim(scenario, count=n).simulation, ""
 
 
 def headless_ratio(n: int, scenario, wall_s: float = WALL_S) -> tuple[float, str]:

@@ -114,6 +114,10 @@ class MavlinkLink:
             self._next_due_us.pop(mid, None)
         self._earliest_due_us = 0
 
+    def due(self, t_us: int) -> bool:
+        """Is any stream (or the first snapshot) due at sim time t_us?"""
+        return t_us >= self._earliest_due_us or self.last_snapshot is None
+
     def on_tick(self, t_us: int, snapshot: Callable[[], VehicleSnapshot],
                 built: dict[int, tuple[mav.MAVLink_message, bytes]] | None = None) -> None:
         """Send every stream that is due at sim time t_us (simulation thread).
@@ -121,11 +125,18 @@ class MavlinkLink:
         ``built`` caches this tick's messages across the vehicle's links; the due packets go out
         together in as few datagrams as fit (MAVLink allows several packets per datagram).
         """
-        if t_us < self._earliest_due_us and self.last_snapshot is not None:
+        if not self.due(t_us):
             return  # nothing due yet (most ticks at low rates)
         intervals = self.intervals_us
         next_due = self._next_due_us
-        due = [mid for mid in intervals if next_due.get(mid, t_us) <= t_us]
+        due = []
+        earliest = None   # of the streams not due now (the due ones are rescheduled below)
+        for mid in intervals:
+            nd = next_due.get(mid, t_us)
+            if nd <= t_us:
+                due.append(mid)
+            elif earliest is None or nd < earliest:
+                earliest = nd
         snap = None
         if due or self.last_snapshot is None:
             snap = snapshot()
@@ -136,6 +147,7 @@ class MavlinkLink:
             if changed:
                 self.send_heartbeat(snap)  # tell clients about arming and mode changes at once
         if not due or snap is None:
+            self._earliest_due_us = t_us if earliest is None else earliest
             return
         cache = built if built is not None else {}
         out = bytearray()
@@ -143,7 +155,9 @@ class MavlinkLink:
             for mid in due:
                 iv = intervals[mid]
                 nxt = next_due.get(mid, t_us) + iv
-                next_due[mid] = nxt if nxt > t_us else t_us + iv  # no burst after a gap
+                nxt = next_due[mid] = nxt if nxt > t_us else t_us + iv  # no burst after a gap
+                if earliest is None or nxt < earliest:
+                    earliest = nxt
                 entry = cache.get(mid)
                 if entry is None:  # first link this tick: build and pack
                     msg = BUILDERS[mid](snap, self.ctx)
@@ -160,7 +174,7 @@ class MavlinkLink:
             self.stats["tx"] += len(due)
             if out:
                 self.endpoint.send(bytes(out))
-        self._earliest_due_us = min((next_due.get(m, t_us) for m in intervals), default=t_us)
+        self._earliest_due_us = t_us if earliest is None else earliest
 
     def heartbeat_floor(self) -> None:
         """Network thread: keep 1 Hz wall-clock heartbeats whatever the simulation does."""

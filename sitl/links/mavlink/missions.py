@@ -135,6 +135,11 @@ class MissionService:
             ap.set_mission_current(msg.seq)
             ap.mission_changed = True  # MISSION_CURRENT answers, with the seq now current
 
+    @property
+    def busy(self) -> bool:
+        """Is an upload in progress (tick() has work)?"""
+        return self.upload is not None
+
     def tick(self) -> None:
         """Re-request a silent upload item; abandon the upload after TIMEOUT_S."""
         up = self.upload

@@ -152,6 +152,11 @@ class OffboardWatch:
     def seen(self) -> None:
         self._times.append(time.monotonic())
 
+    @property
+    def active(self) -> bool:
+        """Has this link ever carried an offboard setpoint?"""
+        return bool(self._times)
+
     def state(self, loss_timeout_s: float) -> tuple[bool, bool]:
         """(alive: last setpoint younger than loss_timeout_s, start_ok: alive and streaming at
         >= 2 Hz).  A stream just begun (one fresh setpoint) counts as >= 2 Hz: MAVSDK's
