@@ -18,18 +18,23 @@ _HEADER = struct.Struct("<BBBBBBBHB")
 _original_pack = mav.MAVLink_message._pack
 
 
+_CRC_EXTRA = [bytes((k,)) for k in range(256)]
+
+
 def _fast_pack(self, mavobj, crc_extra, payload, force_mavlink1=False):
     if force_mavlink1 or not getattr(mavobj, "sitl_fast", False) or mavobj.signing.sign_outgoing:
         return _original_pack(self, mavobj, crc_extra, payload, force_mavlink1)
     payload = payload.rstrip(b"\0") or payload[:1]   # MAVLink 2 trims trailing zeros
     mid = self._header.msgId
-    frame = _HEADER.pack(0xFD, len(payload), 0, 0, mavobj.seq, mavobj.srcSystem,
-                         mavobj.srcComponent, mid & 0xFFFF, mid >> 16) + payload
-    crc = mcrf4xx(frame[1:] + bytes((crc_extra,)), 0xFFFF)
+    header = _HEADER.pack(0xFD, len(payload), 0, 0, mavobj.seq, mavobj.srcSystem,
+                          mavobj.srcComponent, mid & 0xFFFF, mid >> 16)
+    # the CRC runs over header (without the magic byte), payload, then crc_extra
+    crc = mcrf4xx(_CRC_EXTRA[crc_extra], mcrf4xx(payload, mcrf4xx(header[1:], 0xFFFF)))
     self._payload = payload
     self._crc = crc
-    self._msgbuf = bytearray(frame + crc.to_bytes(2, "little"))
-    return bytes(self._msgbuf)
+    packet = b"".join((header, payload, crc.to_bytes(2, "little")))
+    self._msgbuf = packet   # bytes (pymavlink keeps a bytearray; nothing here mutates it)
+    return packet
 
 
 mav.MAVLink_message._pack = _fast_pack  # only encoders with sitl_fast take the fast path
@@ -52,12 +57,9 @@ class Encoder(mav.MAVLink):
 
     def resequence(self, packet: bytes, crc_extra: int) -> bytes:
         """The same unsigned packet with this encoder's next sequence number."""
-        buf = bytearray(packet)
-        buf[4] = self.seq
-        crc = mcrf4xx(bytes(buf[1:-2]) + bytes((crc_extra,)), 0xFFFF)
-        buf[-2] = crc & 0xFF
-        buf[-1] = crc >> 8
+        body = b"".join((packet[1:4], bytes((self.seq,)), packet[5:-2]))
+        crc = mcrf4xx(_CRC_EXTRA[crc_extra], mcrf4xx(body, 0xFFFF))
         self.seq = (self.seq + 1) % 256
         self.total_packets_sent += 1
-        self.total_bytes_sent += len(buf)
-        return bytes(buf)
+        self.total_bytes_sent += len(packet)
+        return b"".join((b"\xfd", body, crc.to_bytes(2, "little")))

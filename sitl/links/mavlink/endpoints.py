@@ -84,6 +84,8 @@ class UdpEndpoint:
             out.append((data, addr))
 
     def peers(self) -> list[Address]:
+        if not self.learned:   # the common case: only the fixed remote (no client spoke)
+            return self.fixed
         now = time.monotonic()
         for addr, seen in list(self.learned.items()):
             if now - seen > PEER_TIMEOUT_S:

@@ -170,12 +170,12 @@ def system_time(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
 
 
 def attitude_target(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
-    q = s.control_out[O_Q]
-    rates = s.control_out[O_RATES]
-    thrust = s.control_out[O_THRUST_N]
-    qv = [1.0, 0.0, 0.0, 0.0] if math.isnan(q[0]) else [float(v) for v in q]
-    rv = [0.0 if math.isnan(v) else float(v) for v in rates]
-    th = 0.0 if math.isnan(thrust) else float(thrust / s.max_thrust_n)
+    q = s.control_out[O_Q].tolist()
+    rates = s.control_out[O_RATES].tolist()
+    thrust = float(s.control_out[O_THRUST_N])
+    qv = [1.0, 0.0, 0.0, 0.0] if math.isnan(q[0]) else q
+    rv = [0.0 if math.isnan(v) else v for v in rates]
+    th = 0.0 if math.isnan(thrust) else thrust / s.max_thrust_n
     return mav.MAVLink_attitude_target_message(_ms(s), 0, qv, *rv, th)
 
 
@@ -193,11 +193,10 @@ def position_target_local_ned(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink
 
 def _pwm(s: VehicleSnapshot, c: LinkContext) -> list[int]:
     """Rotor outputs in PX4's motor order as PWM microseconds (1000 stopped, 2000 full)."""
-    out = []
-    for k in c.motor_order:
-        frac = s.rotor_speed_radps[k] / s.max_rotor_speed_radps if s.max_rotor_speed_radps else 0
-        out.append(int(round(1000 + 1000 * min(1.0, max(0.0, frac)))))
-    return out
+    top = s.max_rotor_speed_radps
+    speeds = s.rotor_speed_radps.tolist()
+    return [int(round(1000 + 1000 * min(1.0, max(0.0, speeds[k] / top if top else 0.0))))
+            for k in c.motor_order]
 
 
 def servo_output_raw(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
