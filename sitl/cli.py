@@ -258,6 +258,7 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser, beacon) -> i
         try:
             server = ControlServer(runtime.clock, args.bind, args.control_port)
         except OSError as exc:
+            runtime.close()
             print(f"sitl: error: control port {args.control_port}: {exc}", file=sys.stderr)
             return 2
         server.start()

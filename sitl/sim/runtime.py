@@ -13,9 +13,9 @@ import threading
 import traceback
 from queue import Empty, SimpleQueue
 
-from pymavlink.dialects.v20 import common as mav
-
 from collections.abc import Callable, Sequence
+
+from pymavlink.dialects.v20 import common as mav
 
 from sitl.config.schema import DisturbanceConfig, SetpointConfig
 from sitl.links.mavlink.link import MavlinkLink
