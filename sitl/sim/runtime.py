@@ -11,9 +11,8 @@ import selectors
 import sys
 import threading
 import traceback
-from queue import Empty, SimpleQueue
-
 from collections.abc import Callable, Sequence
+from queue import Empty, SimpleQueue
 
 from pymavlink.dialects.v20 import common as mav
 
