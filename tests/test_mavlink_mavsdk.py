@@ -11,20 +11,13 @@ from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
 from mavsdk.logging import log_subscribe
 
+from async_helpers import negate, poll
 from live_vehicle import live_vehicle
 
 log_subscribe(lambda level, msg, file, line: True)
 M_PER_DEG = 6371000.0 * math.pi / 180.0
 
 
-async def _poll(predicate, timeout_s: float, period_s: float = 0.1):
-    deadline = asyncio.get_running_loop().time() + timeout_s
-    while True:
-        value = await predicate()
-        if value:
-            return value
-        assert asyncio.get_running_loop().time() < deadline, "timed out"
-        await asyncio.sleep(period_s)
 
 
 async def _fly(address: str) -> None:
@@ -36,7 +29,7 @@ async def _fly(address: str) -> None:
     tel, act, par = TelemetryAsync(system), ActionAsync(system), ParamAsync(system)
     loop = asyncio.get_running_loop()
     t0 = loop.time()
-    await _poll(tel.health_all_ok, 3.0)
+    await poll(tel.health_all_ok, 3.0)
     assert loop.time() - t0 <= 3.0
     assert (await tel.health()).is_armable
 
@@ -48,18 +41,18 @@ async def _fly(address: str) -> None:
     assert abs(await par.get_param_float("MPC_XY_CRUISE") - 6.5) < 1e-6
 
     await act.arm()
-    await _poll(tel.armed, 3.0)
+    await poll(tel.armed, 3.0)
     await act.set_takeoff_altitude(10.0)
     assert abs(await act.get_takeoff_altitude() - 10.0) < 1e-6
     await act.set_return_to_launch_altitude(15.0)
     await act.takeoff()
-    await _poll(tel.in_air, 5.0)
+    await poll(tel.in_air, 5.0)
 
     async def at_altitude():
         return abs((await tel.position()).relative_altitude_m - 10.0) < 0.5 and \
             await tel.flight_mode() == FlightMode.HOLD
 
-    await _poll(at_altitude, 20.0)
+    await poll(at_altitude, 20.0)
     start = await tel.position()
     await act.goto_location(start.latitude_deg + 20.0 / M_PER_DEG, start.longitude_deg,
                             start.absolute_altitude_m, 0.0)
@@ -70,18 +63,16 @@ async def _fly(address: str) -> None:
             math.hypot(*(lambda v: (v.north_m_s, v.east_m_s))(
                 (await tel.position_velocity_ned()).velocity)) < 0.2
 
-    await _poll(arrived, 20.0)
+    await poll(arrived, 20.0)
     assert await tel.flight_mode() == FlightMode.HOLD
     await act.return_to_launch()
-    await _poll(lambda: _not(tel.armed), 60.0)
+    await poll(lambda: negate(tel.armed), 60.0)
     pv = (await tel.position_velocity_ned()).position
     assert math.hypot(pv.north_m, pv.east_m) < 2.0
     assert abs(pv.down_m) < 0.1
     del mavsdk, cfg
 
 
-async def _not(coro_fn):
-    return not await coro_fn()
 
 
 def test_mavsdk_health_arm_takeoff_goto_return_params():

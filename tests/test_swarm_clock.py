@@ -20,6 +20,7 @@ from mavsdk.asyncio.plugins.telemetry import TelemetryAsync  # noqa: E402
 from mavsdk.logging import log_subscribe  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
+from async_helpers import negate, poll  # noqa: E402
 from live_vehicle import ROOT, free_udp_ports, live_vehicle  # noqa: E402
 from sitl.links.control import ControlClient  # noqa: E402
 
@@ -30,14 +31,6 @@ READY = re.compile(r"vehicle (\d+) ready \(sysid (\d+), component 1, instance (\
 COUNT = 10
 
 
-async def _poll(predicate, timeout_s: float, period_s: float = 0.05):
-    deadline = asyncio.get_running_loop().time() + timeout_s
-    while True:
-        value = await predicate()
-        if value:
-            return value
-        assert asyncio.get_running_loop().time() < deadline, "timed out"
-        await asyncio.sleep(period_s)
 
 
 @pytest.fixture(scope="module")
@@ -85,7 +78,7 @@ async def _fly_one(address: str, sysid: int, altitude_m: float) -> float:
     system = await mavsdk.first_autopilot(timeout_s=10.0)
     assert system is not None
     tel, act, par = TelemetryAsync(system), ActionAsync(system), ParamAsync(system)
-    await _poll(tel.health_all_ok, 5.0)
+    await poll(tel.health_all_ok, 5.0)
     assert await par.get_param_int("MAV_SYS_ID") == sysid
     await act.set_takeoff_altitude(altitude_m)
     await act.arm()
@@ -94,16 +87,14 @@ async def _fly_one(address: str, sysid: int, altitude_m: float) -> float:
     async def there():
         return abs((await tel.position()).relative_altitude_m - altitude_m) < 0.3
 
-    await _poll(there, 30.0)
+    await poll(there, 30.0)
     alt = (await tel.position()).relative_altitude_m
     await act.land()
-    await _poll(lambda: _not(tel.armed), 40.0)
+    await poll(lambda: negate(tel.armed), 40.0)
     del mavsdk, cfg
     return alt
 
 
-async def _not(fn):
-    return not await fn()
 
 
 def test_two_mavsdk_clients_fly_two_vehicles_of_ten_at_the_same_time(swarm):
@@ -220,7 +211,7 @@ def test_pause_and_resume_keep_a_mavsdk_client_connected():
         system = await mavsdk.first_autopilot(timeout_s=10.0)
         assert system is not None
         tel, par = TelemetryAsync(system), ParamAsync(system)
-        await _poll(tel.health_all_ok, 5.0)
+        await poll(tel.health_all_ok, 5.0)
         paused_at = c.pause()["t_us"]
         states = []
         loop = asyncio.get_running_loop()
