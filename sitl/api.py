@@ -9,6 +9,7 @@
     sim.run_until(10.0)                 # simulated seconds; sim.step(n) = n physics steps
     print(v.truth.pos_ned_m, v.estimate.pos_ned_m, v.mode)
     v.fail_motor(0)                     # faults: motor off/degraded, external force/moment
+    v.inject_failure(FailureUnit.SENSOR_GPS, FailureType.OFF)   # as MAV_CMD_INJECT_FAILURE
 
 Commands go through the same path as MAVLink commands (same results and refusals); the
 scenario's [[setpoints]] timeline and [[disturbances]] apply as in `sitl run`.  Truth is in the
@@ -29,11 +30,13 @@ from sitl.autopilot.setpoint import SetpointKind, setpoint_row
 from sitl.config.loader import Scenario, load_scenario
 from sitl.physics.state import EULER, OMEGA, POS, QUAT, VEL
 from sitl.sim.build import RunSettings, build_fleet, fleet_members
+from sitl.sensors.faults import FailureType, FailureUnit
 from sitl.sim.commands import execute
+from sitl.sim.faults import inject_failure
 from sitl.sim.simulation import Simulation
 from sitl.sim.timeline import Timeline
 
-__all__ = ["Sim", "Vehicle", "StateView"]
+__all__ = ["Sim", "Vehicle", "StateView", "FailureUnit", "FailureType"]
 
 
 class StateView(NamedTuple):
@@ -111,6 +114,19 @@ class Vehicle:
         """Rotor (0-based) spins at factor x its command from now on (0: off)."""
         self._sim.set_rotor_health(self.index, rotor, factor)
 
+    def inject_failure(self, unit: FailureUnit | int, ftype: FailureType | int,
+                       instance: int = 0, value: float | None = None) -> CommandResult:
+        """Inject a failure as MAV_CMD_INJECT_FAILURE does (sitl.sim.faults), without the
+        SYS_FAILURE_EN gate (that one guards the MAVLink command, `command(InjectFailure)`).
+        Motors are numbered 1.. in the vehicle file's order (0: all); FailureType.OK heals."""
+        return inject_failure(self._sim, self.index, int(unit), int(ftype), instance, value)
+
+    @property
+    def position_valid(self) -> bool:
+        """Whether the estimator still trusts its horizontal position (False after
+        EKF2_NOAID_TOUT of dead reckoning, e.g. with the GPS failed)."""
+        return bool(self._sim.estimator.position_valid[self.index])
+
     def push(self, force_frd_n: Sequence[float] | None = None,
              moment_frd_nm: Sequence[float] | None = None) -> None:
         """A constant external force/moment on the body (document 002's r and n), added to the
@@ -129,7 +145,8 @@ class Sim:
                                       scenario.config.params if scenario else None)
         cfg = scenario.config if scenario is not None else None
         self.timeline = Timeline(cfg.setpoints if cfg else (), cfg.disturbances if cfg else (),
-                                 [m.instance for m in members])
+                                 [m.instance for m in members], cfg.faults if cfg else (),
+                                 cfg.wind if cfg else None, cfg.seed if cfg else 0)
         self.vehicles = [Vehicle(self, k, m.instance) for k, m in enumerate(members)]
 
     @classmethod

@@ -72,5 +72,17 @@ class Terminate:
     pass
 
 
+@dataclass(frozen=True)
+class InjectFailure:
+    """MAV_CMD_INJECT_FAILURE (needs SYS_FAILURE_EN = 1): unit and type are MAVLink's
+    FAILURE_UNIT / FAILURE_TYPE (sitl.sensors.faults); instance 0 = all; motors are numbered
+    1.. in the vehicle file's order; value: degrade factor / charge left / offset (optional)."""
+
+    unit: int
+    type: int
+    instance: int = 0
+    value: float | None = None
+
+
 Command = (Arm | Disarm | Takeoff | Land | ReturnToLaunch | SetMode | Reposition | ChangeSpeed |
-           SetHome | Reboot | Terminate)
+           SetHome | Reboot | Terminate | InjectFailure)

@@ -3,6 +3,17 @@
 The estimate has the physics state layout (sitl.physics.state).  TruthEstimator passes the true
 state through, optionally with EKF-like errors: slowly varying (first-order Gauss-Markov)
 position and velocity errors, a small attitude error, and the gyro's own (noisy, biased) rates.
+
+Injected sensor failures reach the estimate the way they reach EKF2, kept simple:
+- GPS not OK (off, stuck, garbage or wrong, which EKF2's innovation checks reject): the
+  horizontal estimate dead-reckons from the moment of the loss: its velocity error grows from
+  an accelerometer bias of DEAD_RECKONING_BIAS_MPS2 in a seeded random direction, the position
+  integrates that velocity, so the estimate drifts away from the truth (quadratically) and a
+  position-holding vehicle drifts with it.  After NO_AID_TIMEOUT_S (EKF2_NOAID_TOUT's default)
+  ``position_valid`` goes False.  When the GPS comes back the estimate resets onto it.
+- GPS and baro both failed: the vertical estimate dead-reckons too.
+- gyro not OK: the body rates of the estimate are the (failed) gyro's, which the rate loop flies.
+Magnetometer and accelerometer failures only change what their sensors report.
 """
 
 from __future__ import annotations
@@ -19,6 +30,8 @@ from sitl.physics.state import PITCH, POS_N, Q_W, Q_X, Q_Y, Q_Z, ROLL, VEL_N, WX
 from sitl.sensors.suite import SensorSuite
 
 ERROR_TIME_CONSTANT_S = 1.0
+DEAD_RECKONING_BIAS_MPS2 = 0.15
+NO_AID_TIMEOUT_S = 5.0
 
 
 class Estimator(Protocol):
@@ -39,17 +52,59 @@ class TruthEstimator:
         self._rng = np.random.default_rng(np.random.SeedSequence([seed, 0xE57]))
         self._pos_err = np.zeros((n, 3))
         self._vel_err = np.zeros((n, 3))
+        self.position_valid = np.ones(n, dtype=bool)   # False: dead-reckoning past the timeout
+        self._dr_since_us = np.full(n, -1, dtype=np.int64)   # -1: aided (GPS OK)
+        self._dr_pos = np.zeros((n, 3))
+        self._dr_vel_err = np.zeros((n, 3))
+        self._dr_bias = np.zeros((n, 3))
+        self._dr_rng = np.random.default_rng(np.random.SeedSequence([seed, 0xD7]))
+        self._reckoning = False
 
     def update(self, t_us: int, dt_s: float, truth: np.ndarray, sensors: SensorSuite) -> None:
         est = self.estimate
         est[:] = truth
         nz = self.noise
-        if not nz.noise:
-            return
+        if nz.noise:
+            self._noise(dt_s, truth, sensors)
+        if sensors.faults.active or self._reckoning:
+            self._faults(t_us, dt_s, sensors)
+
+    def _faults(self, t_us: int, dt_s: float, sensors: SensorSuite) -> None:
+        """Dead reckoning without GPS; a failed gyro's rates (see the module docstring)."""
+        est, fl = self.estimate, sensors.faults
+        gps_bad = fl.faulty("gps")
+        vertical_bad = gps_bad & fl.faulty("baro")
+        for i in range(est.shape[0]):
+            if gps_bad[i]:
+                if self._dr_since_us[i] < 0:  # loss starts: freeze the estimate, draw a bias
+                    self._dr_since_us[i] = t_us
+                    self._dr_pos[i] = est[i, POS_N:POS_N + 3]
+                    self._dr_vel_err[i] = 0.0
+                    a = self._dr_rng.uniform(0.0, 2.0 * math.pi)
+                    self._dr_bias[i] = (DEAD_RECKONING_BIAS_MPS2 * math.cos(a),
+                                        DEAD_RECKONING_BIAS_MPS2 * math.sin(a),
+                                        0.5 * DEAD_RECKONING_BIAS_MPS2)
+                self._dr_vel_err[i] += self._dr_bias[i] * dt_s
+                axes = 3 if vertical_bad[i] else 2
+                for j in range(axes):
+                    est[i, VEL_N + j] += self._dr_vel_err[i, j]
+                    self._dr_pos[i, j] += est[i, VEL_N + j] * dt_s
+                    est[i, POS_N + j] = self._dr_pos[i, j]
+                self.position_valid[i] = (t_us - self._dr_since_us[i]) < NO_AID_TIMEOUT_S * 1e6
+            elif self._dr_since_us[i] >= 0:  # GPS back: EKF2 resets onto it
+                self._dr_since_us[i] = -1
+                self.position_valid[i] = True
+        self._reckoning = bool((self._dr_since_us >= 0).any())
+        gyro_bad = fl.faulty("gyro")
+        if gyro_bad.any():
+            est[gyro_bad, WX:WX + 3] = sensors.gyro_frd_radps[gyro_bad]
+
+    def _noise(self, dt_s: float, truth: np.ndarray, sensors: SensorSuite) -> None:
+        nz = self.noise
         n = truth.shape[0]
         a = math.exp(-dt_s / ERROR_TIME_CONSTANT_S)
         draws = self._rng.standard_normal((n, 9))
-        _apply_errors(est, truth, self._pos_err, self._vel_err, draws, a,
+        _apply_errors(self.estimate, truth, self._pos_err, self._vel_err, draws, a,
                       nz.position_noise, nz.velocity_noise, nz.attitude_noise,
                       sensors.gyro_frd_radps)
 

@@ -76,6 +76,9 @@ class VehicleConfig(_Strict):
     inertia: Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]
     rotors: RotorConfig
     battery: BatteryConfig = BatteryConfig()
+    # aerodynamic drag F = -c |v_air| v_air (N, v_air = velocity relative to the air, m/s),
+    # applied when the scenario has a [wind] section; 0.03 ~ 0.5 rho Cd A of a 1.4 kg quad
+    drag_coefficient: NonNegFloat = 0.03
 
 
 class InitialConfig(_Strict):
@@ -139,6 +142,51 @@ class DisturbanceConfig(_Strict):
     frame: Literal["body", "world"] = "body"
 
 
+class GustConfig(_Strict):
+    """A discrete gust (1 - cos profile, MIL-F-8785C): peaks at `velocity` halfway through."""
+
+    start: NonNegFloat
+    duration: PositiveFloat
+    velocity: Vec3                 # m/s NED, added to the mean wind at the peak
+
+
+class WindConfig(_Strict):
+    """Wind moving the air at `mean` (NED, m/s: [3, 0, 0] blows towards north), plus
+    turbulence (Dryden-like: first-order filtered seeded noise per axis) and gusts."""
+
+    mean: Vec3 = [0.0, 0.0, 0.0]
+    turbulence: NonNegFloat = 0.0          # m/s, 1 sigma per axis
+    turbulence_length: PositiveFloat = 50.0  # m; time constant = length / max(|mean|, 1 m/s)
+    gusts: list[GustConfig] = []
+
+
+FaultTarget = Literal["gyro", "accel", "mag", "baro", "gps", "battery", "motor"]
+FaultKind = Literal["ok", "off", "stuck", "garbage", "wrong", "slow"]
+
+
+class FaultConfig(_Strict):
+    """One injected failure at sim time t (as MAV_CMD_INJECT_FAILURE, without SYS_FAILURE_EN)."""
+
+    t: NonNegFloat
+    kind: FaultKind
+    target: FaultTarget
+    instance: Annotated[int, Field(ge=0)] = 0   # motor number (vehicle file order), 0: all
+    value: Finite | None = None   # motor: speed factor 0..1; battery: charge left 0..1;
+    #                               sensors: the WRONG offset
+    vehicle: Annotated[int, Field(ge=0)] | None = None  # instance number; None: every vehicle
+
+    @model_validator(mode="after")
+    def _supported(self) -> "FaultConfig":
+        allowed = {"motor": ("ok", "off", "wrong", "slow"), "battery": ("ok", "off", "wrong")}
+        kinds = allowed.get(self.target, ("ok", "off", "stuck", "garbage", "wrong"))
+        if self.kind not in kinds:
+            raise ValueError(f"kind '{self.kind}' is not supported for target "
+                             f"'{self.target}'; allowed: {', '.join(kinds)}")
+        if self.target in allowed and self.value is not None and not 0.0 <= self.value <= 1.0:
+            raise ValueError(f"value for target '{self.target}' must be within 0..1")
+        return self
+
+
 SetpointKind = Literal[
     "arm", "disarm", "takeoff", "hold", "goto", "land",
     "position", "velocity", "acceleration", "attitude", "rates", "rotors",
@@ -198,6 +246,8 @@ class ScenarioConfig(_Strict):
     disturbances: list[DisturbanceConfig] = []
     setpoints: list[SetpointConfig] = []
     vehicles: list[VehicleEntryConfig] = []
+    faults: list[FaultConfig] = []
+    wind: WindConfig | None = None
 
     @model_validator(mode="after")
     def _one_input(self) -> "ScenarioConfig":

@@ -34,6 +34,7 @@ class VehicleModel:
     battery_cells: int = 4
     battery_capacity_mah: float = 5000.0
     battery_resistance_ohm: float = 0.02
+    drag_coefficient: float = 0.0  # N / (m/s)^2, F = -c |v_air| v_air (with a [wind] section)
 
     @property
     def n_rotors(self) -> int:
@@ -79,4 +80,5 @@ def build_vehicle_model(cfg: VehicleConfig) -> VehicleModel:
         mix=mixing_matrix(alloc), battery_cells=cfg.battery.cells,
         battery_capacity_mah=cfg.battery.capacity_mah,
         battery_resistance_ohm=cfg.battery.resistance_ohm,
+        drag_coefficient=cfg.drag_coefficient,
     )

@@ -23,27 +23,35 @@ class Battery:
         self.consumed_mah = np.zeros(n)
         self.current_a = np.zeros(n)
         self.voltage_v = self.cells * CELL_FULL_V
+        # injected failure: the pack behaves (voltage, remaining) as if charged this much at
+        # most (0: empty); NaN: healthy
+        self.soc_fault = np.full(n, np.nan)
 
     @property
     def remaining(self) -> np.ndarray:
-        """State of charge, 0..1."""
-        return np.clip(1.0 - self.consumed_mah / self.capacity_mah, 0.0, 1.0)
+        """State of charge, 0..1 (an injected failure caps it)."""
+        soc = np.clip(1.0 - self.consumed_mah / self.capacity_mah, 0.0, 1.0)
+        return np.fmin(soc, self.soc_fault)
 
     def update(self, dt_s: float, rotor_speed_radps: np.ndarray, cm: np.ndarray,
                armed: np.ndarray) -> None:
         """Draw the rotors' shaft power (sum cM Omega^3) plus avionics for dt_s."""
         _discharge(dt_s, rotor_speed_radps, cm, armed, self.cells, self.capacity_mah,
-                   self.resistance_ohm, self.consumed_mah, self.current_a, self.voltage_v)
+                   self.resistance_ohm, self.consumed_mah, self.current_a, self.voltage_v,
+                   self.soc_fault)
 
 
 @njit(cache=True)
-def _discharge(dt_s, speed, cm, armed, cells, capacity, resistance, consumed, current, voltage):
+def _discharge(dt_s, speed, cm, armed, cells, capacity, resistance, consumed, current, voltage,
+               soc_fault):
     for i in range(speed.shape[0]):
         shaft = 0.0
         for k in range(speed.shape[1]):
             shaft += speed[i, k] ** 3
         power = cm[i] * shaft / PROPULSION_EFFICIENCY + (AVIONICS_W if armed[i] else 0.0)
         soc = min(1.0, max(0.0, 1.0 - consumed[i] / capacity[i]))
+        if soc_fault[i] < soc:  # False for NaN (healthy)
+            soc = soc_fault[i]
         ocv = cells[i] * (CELL_EMPTY_V + (CELL_FULL_V - CELL_EMPTY_V) * soc)
         current[i] = power / max(ocv, 1e-3)
         voltage[i] = ocv - current[i] * resistance[i]

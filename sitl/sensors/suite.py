@@ -13,6 +13,9 @@ from numba import njit
 
 from sitl.config.schema import HomeConfig, SensorNoiseConfig
 from sitl.physics.state import POS, QUAT, VEL, OMEGA
+from sitl.sensors.faults import (
+    GPS_WRONG_ALT_M, GPS_WRONG_DEG, GPS_WRONG_VEL_NED_MPS, FailureType, SensorFaults,
+)
 from sitl.sensors.geo import ned_to_geodetic
 
 # Earth's field at PX4's default SITL home (Zurich), gauss, NED
@@ -82,6 +85,19 @@ class SensorSuite:
         self._next_gps_us = 0
         self._next_baro_us = 0
         self._next_mag_us = 0
+        self.faults = SensorFaults(n, seed)   # injected failures, applied to fresh samples
+
+    # the arrays each sensor writes (what a STUCK sensor keeps)
+    FAULT_ARRAYS = {"gyro": ("gyro_frd_radps",), "accel": ("accel_frd_mps2",),
+                    "mag": ("mag_frd_gauss",), "baro": ("baro_alt_m",),
+                    "gps": ("gps_lat_deg", "gps_lon_deg", "gps_alt_m", "gps_vel_ned_mps")}
+
+    def set_fault(self, name: str, i: int, ftype: FailureType, value: float | None = None) -> None:
+        """Sensor `name` (gyro, accel, mag, baro, gps) of vehicle i fails as ftype (OK: heals)."""
+        current = {key: getattr(self, key) for key in self.FAULT_ARRAYS[name]}
+        self.faults.set(name, i, ftype, value, current)
+        if name == "gps" and ftype is FailureType.OK:
+            self.gps_fix_type[i], self.gps_satellites[i], self.gps_eph_m[i] = 3, 12, 0.8
 
     def sample(self, t_us: int, truth: np.ndarray, accel_ned_mps2: np.ndarray,
                gravity_mps2: np.ndarray) -> None:
@@ -97,18 +113,27 @@ class SensorSuite:
             draws = self._rng_imu.standard_normal((self.n, 6))
             self.gyro_frd_radps += nz.gyro_noise * draws[:, :3]
             self.accel_frd_mps2 += nz.accel_noise * draws[:, 3:]
+        fl = self.faults
+        if fl.active:
+            fl.apply("gyro", self.gyro_frd_radps, "gyro_frd_radps")
+            fl.apply("accel", self.accel_frd_mps2, "accel_frd_mps2")
         if t_us >= self._next_baro_us:
             self._next_baro_us = t_us + self.rates.baro_us
             alt = self.home.altitude - truth[:, POS][:, 2]
             if on:
                 alt = alt + self._rng_baro.normal(0.0, nz.baro_noise, self.n)
             self.baro_alt_m[:] = alt
+            if fl.active:
+                fl.apply("baro", self.baro_alt_m, "baro_alt_m")
+            alt = self.baro_alt_m
             self.baro_pressure_pa[:] = pressure_pa(alt)
         if t_us >= self._next_mag_us:
             self._next_mag_us = t_us + self.rates.mag_us
             self.mag_frd_gauss[:] = body_from_ned(q, MAG_FIELD_NED_GAUSS)
             if on:
                 self.mag_frd_gauss += self._rng_mag.normal(0.0, nz.mag_noise, (self.n, 3))
+            if fl.active:
+                fl.apply("mag", self.mag_frd_gauss, "mag_frd_gauss")
         if t_us >= self._next_gps_us:
             self._next_gps_us = t_us + self.rates.gps_us
             pos = truth[:, POS]
@@ -119,3 +144,27 @@ class SensorSuite:
                 self.gps_lat_deg[i], self.gps_lon_deg[i], self.gps_alt_m[i] = ned_to_geodetic(
                     n_m, e_m, d_m, h.latitude, h.longitude, h.altitude)
             self.gps_vel_ned_mps[:] = truth[:, VEL]
+            if fl.active:
+                self._gps_faults(pos)
+
+    def _gps_faults(self, pos: np.ndarray) -> None:
+        """Apply the GPS failures to the fresh fix (PX4's failureInjection semantics)."""
+        fl, h = self.faults, self.home
+        for i in np.flatnonzero(fl.mode["gps"]):
+            t = fl.mode["gps"][i]
+            if t == FailureType.OFF:  # no receiver data: what a GPS without a fix reports
+                self.gps_lat_deg[i] = self.gps_lon_deg[i] = self.gps_alt_m[i] = 0.0
+                self.gps_vel_ned_mps[i] = 0.0
+                self.gps_fix_type[i], self.gps_satellites[i], self.gps_eph_m[i] = 0, 0, 99.99
+            elif t == FailureType.STUCK:
+                for key in self.FAULT_ARRAYS["gps"]:
+                    getattr(self, key)[i] = fl.held[key][i]
+            elif t == FailureType.GARBAGE:
+                n_m, e_m, d_m = pos[i] + fl.gps_garbage()
+                self.gps_lat_deg[i], self.gps_lon_deg[i], self.gps_alt_m[i] = ned_to_geodetic(
+                    n_m, e_m, d_m, h.latitude, h.longitude, h.altitude)
+            elif t == FailureType.WRONG:
+                self.gps_lat_deg[i] += GPS_WRONG_DEG
+                self.gps_lon_deg[i] += GPS_WRONG_DEG
+                self.gps_alt_m[i] += GPS_WRONG_ALT_M
+                self.gps_vel_ned_mps[i] += GPS_WRONG_VEL_NED_MPS

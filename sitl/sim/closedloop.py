@@ -75,7 +75,7 @@ def run_closed_loop(scenario: Scenario, integrator: Integrator | None = None,
             record(s)
 
     record(sim)
-    timeline = Timeline(cfg.setpoints, cfg.disturbances, [0])
+    timeline = Timeline(cfg.setpoints, cfg.disturbances, [0], cfg.faults, cfg.wind, cfg.seed)
     events: list[tuple[float, str]] = []
     end_us = n_steps * sim.physics_dt_us
     while sim.t_us < end_us:

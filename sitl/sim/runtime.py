@@ -17,7 +17,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from collections.abc import Callable, Sequence
 
-from sitl.config.schema import DisturbanceConfig, SetpointConfig
+from sitl.config.schema import DisturbanceConfig, FaultConfig, SetpointConfig, WindConfig
 from sitl.links.mavlink.link import MavlinkLink
 from sitl.links.mavlink.messages import mission_current
 from sitl.sim.clock_control import UNLIMITED, ClockControl
@@ -34,13 +34,14 @@ class Runtime:
                  inbox: SimpleQueue, *, instances: Sequence[int] | None = None,
                  timeline: Sequence[SetpointConfig] = (),
                  disturbances: Sequence[DisturbanceConfig] = (),
-                 end_us: int | None = None) -> None:
+                 end_us: int | None = None, faults: Sequence[FaultConfig] = (),
+                 wind: WindConfig | None = None, seed: int = 0) -> None:
         self.sim = sim
         self.links = links
         self.clock = clock
         self.inbox = inbox
         self.instances = list(instances) if instances is not None else list(range(sim.n))
-        self.timeline = Timeline(timeline, disturbances, self.instances)
+        self.timeline = Timeline(timeline, disturbances, self.instances, faults, wind, seed)
         self.end_us = end_us
         self.step_hooks: list[StepHook] = []      # per physics step (ground-truth log)
         self.tick_hooks: list[Callable[[Simulation], None]] = []   # per control period

@@ -24,6 +24,7 @@ from sitl.physics.bodies import Integrator, RigidBodies
 from sitl.physics.model import VehicleModel
 from sitl.physics.state import P_GRAVITY, POS_E, POS_N, STATE_DIM, VEL
 from sitl.sensors.battery import Battery
+from sitl.sensors.faults import FailureType
 from sitl.sensors.geo import ned_to_geodetic
 from sitl.sensors.suite import SensorSuite
 from sitl.sim.snapshot import VehicleSnapshot
@@ -134,7 +135,16 @@ class Simulation:
         self._prev_vel[i] = self.bodies.state[i, VEL]
         self._accel_ned[i] = 0.0
         self.autopilots[i] = self._new_autopilot(i)
+        self.clear_faults(i)
         self._frame_gen += 1
+
+    def clear_faults(self, i: int) -> None:
+        """Heal every injected failure of vehicle i (motors, sensors, battery)."""
+        self.rotor_health[i] = 1.0
+        self._faulty = bool((self.rotor_health != 1.0).any())
+        self.battery.soc_fault[i] = np.nan
+        for name in self.sensors.FAULT_ARRAYS:
+            self.sensors.set_fault(name, i, FailureType.OK)
 
     def _param_listener(self, i: int) -> Callable[[str, float], None]:
         def on_change(name: str, _value: float) -> None:
@@ -233,7 +243,7 @@ class Simulation:
                 s.gps_alt_m.tolist(), s.gps_vel_ned_mps.copy(), s.gps_fix_type.tolist(),
                 s.gps_satellites.tolist(), s.gps_eph_m.tolist(), bd.rotor_speed_radps.copy(),
                 self.setpoints.copy(), self.ctrl_out.copy(), b.voltage_v.tolist(),
-                b.current_a.tolist(), b.consumed_mah.tolist(), b.capacity_mah.tolist())
+                b.current_a.tolist(), b.consumed_mah.tolist(), b.remaining.tolist())
             self._frame_key = key
         return self._frame
 
@@ -248,13 +258,13 @@ class Simulation:
         lat, lon, alt = geo[1]
         m = self.models[i]
         (est, truth, accel, gyro, mag, baro_p, baro_alt, gps_lat, gps_lon, gps_alt, gps_vel,
-         fix, sats, eph, rotors, sps, outs, volt, amps, used, capacity) = self._telemetry_frame()
+         fix, sats, eph, rotors, sps, outs, volt, amps, used, remaining) = self._telemetry_frame()
         return VehicleSnapshot(
             i, self.t_us, est[i], truth[i], accel[i], gyro[i], mag[i], baro_p[i], baro_alt[i],
             gps_lat[i], gps_lon[i], gps_alt[i], gps_vel[i], fix[i], sats[i], eph[i],
             rotors[i, : m.n_rotors], m.max_speed_radps, sps[i], outs[i], ap.armed, ap.mode,
             ap.landed_state, ap.can_arm, home_ned.copy(), lat, lon, alt, volt[i], amps[i],
-            used[i], min(1.0, max(0.0, 1.0 - used[i] / capacity[i])), m.battery_cells,
+            used[i], remaining[i], m.battery_cells,
             m.max_thrust_n, ap.mission_seq, len(ap.plan.items[0]), int(ap.mission_state))
 
     def run_until(self, t_us: int, step_hook: StepHook | None = None,

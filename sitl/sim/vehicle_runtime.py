@@ -120,6 +120,9 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
     disturbances = scenario.config.disturbances if scenario is not None else []
     runtime = Runtime(sim, links, clock, inbox, instances=[m.instance for m in members],
                       timeline=timeline, disturbances=disturbances,
+                      faults=scenario.config.faults if scenario is not None else (),
+                      wind=scenario.config.wind if scenario is not None else None,
+                      seed=scenario.config.seed if scenario is not None else 0,
                       end_us=None if options.duration_s is None
                       else int(round(options.duration_s * 1e6)))
     return runtime, lines

@@ -274,7 +274,8 @@ class MavlinkLink:
                 del self._recent[k]
         ap = sim.autopilots[self.vehicle]
         recent = self._recent.get(key)
-        if recent is not None and recent[2] == (ap.armed, ap.mode):
+        if recent is not None and recent[2] == (ap.armed, ap.mode) and \
+                msg.command != mav.MAV_CMD_INJECT_FAILURE:  # faults: idempotent, may toggle
             # a retry (same bytes, nothing changed since): answer again, act once
             self._ack(msg, recent[1])
             return
@@ -377,6 +378,8 @@ class MavlinkLink:
                     Refusal.DENIED, "Parameter reset denied: vehicle armed"))
             sim.params[self.vehicle].reset(keep=("MAV_SYS_ID",))
             return mav.MAV_RESULT_ACCEPTED
+        if c == mav.MAV_CMD_INJECT_FAILURE:
+            return self._run(sim, self._inject_failure(p))
         if c == mav.MAV_CMD_DO_FLIGHTTERMINATION:
             if p[0] == p[0] and p[0] > 0.5:
                 return self._run(sim, cmds.Terminate())
@@ -391,6 +394,15 @@ class MavlinkLink:
             self.send(BUILDERS[int(msg.param1)](snap, self.ctx))
         elif msg.command == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             self.send(BUILDERS[mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION](snap, self.ctx))
+
+    def _inject_failure(self, p: list[float]) -> cmds.Command:
+        """MAV_CMD_INJECT_FAILURE: param1 unit, param2 type, param3 instance (PX4's motor
+        number for motors, translated to the vehicle file's numbering)."""
+        unit, ftype, inst = _int(p[0]), _int(p[1]), _int(p[2], 0)
+        order = self.ctx.motor_order
+        if unit == mav.FAILURE_UNIT_SYSTEM_MOTOR and 1 <= inst <= len(order):
+            inst = order[inst - 1] + 1
+        return cmds.InjectFailure(unit, ftype, inst)
 
     def _set_interval(self, msg_id: int, interval_us: float) -> int:
         if msg_id not in BUILDERS or interval_us != interval_us:
