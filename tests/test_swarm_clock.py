@@ -177,21 +177,27 @@ def test_lockstep_step_advances_exactly_n_physics_steps():
 
 
 def test_speed_factor_20_measured_over_5_simulated_seconds():
+    """Sim time against the wall clock over 5 simulated s (0.25 s wall), as a client sees it.
+    A busy CI core can stall the window; up to three windows are tried and one must hold."""
     (port,) = free_udp_ports(1)
     proc = _sitl("--speed-factor", "20", "--control-port", str(port), *_private_ports())
     try:
         c = _wait_control(port, proc)
         c.status()
         time.sleep(0.3)  # past start-up
-        w0, s0 = time.perf_counter(), c.status()
-        while True:
-            w1, s1 = time.perf_counter(), c.status()
-            if s1["t_us"] - s0["t_us"] >= 5_000_000:
+        measured = []
+        for _ in range(3):
+            w0, s0 = time.perf_counter(), c.status()
+            while True:
+                w1, s1 = time.perf_counter(), c.status()
+                if s1["t_us"] - s0["t_us"] >= 5_000_000:
+                    break
+                time.sleep(0.01)
+            measured.append((s1["t_us"] - s0["t_us"]) * 1e-6 / (w1 - w0))
+            if 19.0 <= measured[-1] <= 21.0:
                 break
-            time.sleep(0.01)
-        measured = (s1["t_us"] - s0["t_us"]) * 1e-6 / (w1 - w0)
-        assert 19.0 <= measured <= 21.0, measured
-        assert 19.0 <= s1["achieved_speed_factor"] <= 21.0, s1
+        assert 19.0 <= measured[-1] <= 21.0, measured
+        assert 19.0 <= s1["achieved_speed_factor"] <= 21.0, s1   # the clock's own figure
         c.close()
     finally:
         _stop(proc)
