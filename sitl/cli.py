@@ -81,6 +81,9 @@ def _build_parser() -> argparse.ArgumentParser:
                      help="the GCS link is bound to PORT+I")
     run.add_argument("--bind", default="127.0.0.1", metavar="HOST",
                      help="address of the default links (another interface only when named)")
+    run.add_argument("--signing-key-file", metavar="FILE",
+                     help="MAVLink 2 signing: 32 raw bytes or 64 hex characters; sign all "
+                          "telemetry, act only on validly signed commands/setpoints/sets")
     return parser
 
 
@@ -236,10 +239,20 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser, beacon) -> i
                           "sitl simulate")
     if args.lockstep and args.control_port is None:
         parser.error("--lockstep needs --control-port (the simulation waits for step requests)")
+    signing_key = None
+    if args.signing_key_file:
+        from sitl.links.mavlink.signing import SigningKeyError, load_key
+
+        try:
+            signing_key = load_key(args.signing_key_file)
+        except SigningKeyError as exc:
+            print(f"sitl: error: {exc}", file=sys.stderr)
+            return 2
     options = RunOptions(
         instance=args.instance, count=args.count, speed_factor=args.speed_factor,
         free_run=args.free_run, lockstep=args.lockstep, home=args.home, extra_links=links,
         log_dir=Path(args.log) if args.log else None, duration_s=args.duration,
+        signing_key=signing_key,
         ports=LinkPorts(args.api_port_base, args.api_local_base, args.gcs_port,
                         args.gcs_local_base, args.bind))
     try:

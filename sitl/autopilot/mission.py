@@ -35,6 +35,7 @@ GLOBAL_FRAMES = {FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_INT,
                  FRAME_GLOBAL_RELATIVE_ALT_INT}
 RELATIVE_FRAMES = {FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT}
 MAX_ITEMS = 500
+MAX_ITEM_ALT_M = 100_000.0     # |altitude| of any item
 
 
 class MissionState(IntEnum):
@@ -69,7 +70,8 @@ class MissionItem:
 
 def validate_item(item: MissionItem) -> str | None:
     """Why an item cannot be flown (None if it can): the MISSION_ACK error names."""
-    if item.command in POSITION_COMMANDS or (item.command == NAV_LAND and (item.x or item.y)):
+    if item.command in POSITION_COMMANDS or (item.command in (NAV_LAND, DO_SET_HOME)
+                                             and (item.x or item.y)):
         if item.frame not in GLOBAL_FRAMES:
             return "UNSUPPORTED_FRAME"
         if not math.isfinite(item.z) and item.command != NAV_TAKEOFF:
@@ -81,6 +83,10 @@ def validate_item(item: MissionItem) -> str | None:
                 return "INVALID_PARAM6_Y"
     if item.command == DO_JUMP and not (math.isfinite(item.param1) and item.param1 >= 0):
         return "INVALID_PARAM1"
+    if item.command == DO_JUMP and not math.isfinite(item.param2):
+        return "INVALID_PARAM2"
+    if abs(item.z) > MAX_ITEM_ALT_M:   # finite but absurd (a float32 can hold 3e38 m)
+        return "INVALID_PARAM7"
     for v in (item.param1, item.param2, item.param3, item.param4, item.z):
         if math.isinf(v):
             return "INVALID"

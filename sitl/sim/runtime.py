@@ -91,6 +91,7 @@ class Runtime:
                 link.handle(msg, self.sim)
             except Exception:  # a bad message must never stop the flight
                 self.handler_errors += 1
+                link.stats["handler_errors"] += 1
                 if self.handler_errors <= 3:
                     traceback.print_exc(file=sys.stderr)
 

@@ -52,6 +52,7 @@ class RunOptions:
     log_dir: Path | None = None
     gcs_link: bool = True
     duration_s: float | None = None   # stop after this much simulated time
+    signing_key: bytes | None = dataclasses.field(default=None, repr=False)  # MAVLink 2 signing
 
 
 def _clock_kind(options: RunOptions) -> ClockKind:
@@ -91,14 +92,14 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
         api_remote = (p.host, p.api_remote_base + i)
         api = udp((p.host, p.api_local_base + i), api_remote)
         links.append(MavlinkLink(api, "api", k, sysid, LinkProfile.ONBOARD, ctx, inbox, execute,
-                                 tlog))
+                                 tlog, signing_key=options.signing_key))
         desc = [f"API udp {api.local[0]}:{api.local[1]} -> {api_remote[0]}:{api_remote[1]} "
                 f"(MAVSDK udpin://0.0.0.0:{api_remote[1]})"]
         if options.gcs_link:
             gcs_remote = (p.host, p.gcs_remote)
             gcs = udp((p.host, p.gcs_local_base + i), gcs_remote)
             links.append(MavlinkLink(gcs, "gcs", k, sysid, LinkProfile.NORMAL, ctx, inbox,
-                                     execute, tlog))
+                                     execute, tlog, signing_key=options.signing_key))
             desc.append(f"GCS udp {gcs.local[0]}:{gcs.local[1]} -> {gcs_remote[0]}:"
                         f"{gcs_remote[1]} (QGroundControl, pymavlink udpin:0.0.0.0:"
                         f"{gcs_remote[1]})")
@@ -106,8 +107,10 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
             spec_i = dataclasses.replace(spec, port=spec.port + i)
             ep = open_endpoint(spec_i)
             links.append(MavlinkLink(ep, spec_i.describe(), k, sysid, LinkProfile.NORMAL, ctx,
-                                     inbox, execute, tlog))
+                                     inbox, execute, tlog, signing_key=options.signing_key))
             desc.append(f"{spec_i.describe()} (local {ep.local[0]}:{ep.local[1]})")
+        if options.signing_key is not None:
+            desc.append("MAVLink 2 signing on")
         n, e, d = member.initial.pos_ned_m
         lines.append(f"sitl: vehicle {sysid} ready (sysid {sysid}, component 1, instance {i}, "
                      f"start NED {n:g},{e:g},{d:g} m): " + "; ".join(desc))

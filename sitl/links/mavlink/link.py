@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+import zlib
 from collections.abc import Callable
 from queue import SimpleQueue
 from typing import TYPE_CHECKING, Any
@@ -21,7 +22,8 @@ from sitl.autopilot.modes import CommandResult, FlightMode, Notice, Refusal, Sev
 from sitl.autopilot.parameters import ParamError, ParamType
 from sitl.links.mavlink import px4
 from sitl.links.mavlink.codec import Encoder
-from sitl.links.mavlink.endpoints import Endpoint
+from sitl.links.mavlink import guard, signing
+from sitl.links.mavlink.endpoints import Endpoint, UdpEndpoint
 from sitl.links.mavlink.messages import BUILDERS, DEFAULT_RATES_HZ, LinkContext, LinkProfile, heartbeat
 from sitl.links.mavlink.missions import MissionService
 from sitl.links.mavlink.offboard import OffboardWatch, decode_attitude, decode_global, decode_local
@@ -36,6 +38,10 @@ HEARTBEAT_PERIOD_S = 1.0
 MAX_DATAGRAM = 1400          # bytes; MAVSDK reads datagrams into a 2048-byte buffer
 DUPLICATE_WINDOW_S = 3.0     # MAVSDK retries a command for about 2 s
 INT32_MAX = 2**31 - 1
+INBOX_MAX = 4096             # queued messages per Runtime inbox; more are dropped and counted
+RECENT_MAX = 1024            # remembered commands for retry detection (oldest forgotten first)
+STATUSTEXT_PER_S = 20        # per link; a flood of refusals must not become a flood of texts
+COUNTER_REPORT_S = 2.0       # at most this often, a STATUSTEXT with changed error counters
 RESULT = {None: mav.MAV_RESULT_ACCEPTED,
           Refusal.TEMPORARILY_REJECTED: mav.MAV_RESULT_TEMPORARILY_REJECTED,
           Refusal.DENIED: mav.MAV_RESULT_DENIED, Refusal.UNSUPPORTED: mav.MAV_RESULT_UNSUPPORTED}
@@ -57,7 +63,8 @@ class MavlinkLink:
 
     def __init__(self, endpoint: Endpoint, name: str, vehicle: int, sysid: int,
                  profile: LinkProfile, ctx: LinkContext, inbox: SimpleQueue,
-                 execute: Execute, tlog: Any | None = None) -> None:
+                 execute: Execute, tlog: Any | None = None,
+                 signing_key: bytes | None = None) -> None:
         self.endpoint = endpoint
         self.name = name
         self.vehicle = vehicle
@@ -80,9 +87,19 @@ class MavlinkLink:
         self._recent: dict[tuple, tuple[float, int, tuple]] = {}
         self.params_table: ParamTable | None = None
         self.missions = MissionService(self.send)
+        self.missions.on_refused = self._refused
         self.offboard = OffboardWatch()
         self._offboard_complaints: set[str] = set()
-        self.stats = {"rx": 0, "rx_bad": 0, "rx_ignored": 0, "tx": 0}
+        self.stats = guard.new_counters()
+        self.signing_key = signing_key
+        if signing_key is not None:
+            signing.enable_outgoing(self._mav, signing_key, zlib.crc32(name.encode()))
+        self._clamp_told: set[str] = set()
+        self._refusal_told: set[str] = set()
+        self._text_window = (0.0, 0)          # (second started, texts sent in it)
+        self._reported: tuple[int, ...] = ()
+        self._last_report_wall = 0.0
+        self._report_id = 0
 
     # ------------------------------------------------------------------------------ sending
     def send(self, msg: mav.MAVLink_message) -> None:
@@ -94,6 +111,14 @@ class MavlinkLink:
                 self.tlog.write(buf)
 
     def statustext(self, notice: Notice) -> None:
+        now = time.monotonic()
+        start, sent = self._text_window
+        if now - start >= 1.0:
+            start, sent = now, 0
+        if sent >= STATUSTEXT_PER_S:
+            self.stats["tx_suppressed"] += 1
+            return
+        self._text_window = (start, sent + 1)
         text = notice.text.encode("utf-8")[:50]
         self.send(mav.MAVLink_statustext_message(int(notice.severity), text, 0, 0))
 
@@ -159,8 +184,9 @@ class MavlinkLink:
                 if earliest is None or nxt < earliest:
                     earliest = nxt
                 entry = cache.get(mid)
-                if entry is None:  # first link this tick: build and pack
-                    msg = BUILDERS[mid](snap, self.ctx)
+                if entry is None or self.signing_key is not None:  # build and pack (signed:
+                    # the signature covers the sequence number, so no resequencing)
+                    msg = entry[0] if entry is not None else BUILDERS[mid](snap, self.ctx)
                     buf = self._mav.encode(msg)
                     cache[mid] = (msg, buf)
                 else:  # same message on another link: only the sequence number differs
@@ -181,34 +207,89 @@ class MavlinkLink:
         snap = self.last_snapshot
         if snap is not None and time.monotonic() - self._last_hb_wall >= HEARTBEAT_PERIOD_S:
             self.send_heartbeat(snap)
+        self.report_counters()
+
+    def report_counters(self, force: bool = False) -> None:
+        """A STATUSTEXT with the hostile-input counters when they changed (every
+        COUNTER_REPORT_S at most; also in the tlog)."""
+        now = time.monotonic()
+        if not force and now - self._last_report_wall < COUNTER_REPORT_S:
+            return
+        current = tuple(self.stats[key] for _, key in guard.REPORTED)
+        if current == self._reported and not force:
+            return
+        self._reported = current
+        self._last_report_wall = now
+        text = guard.counters_report(self.name, self.stats).encode()
+        if len(text) > 50 and len(text) % 50 == 0:
+            text += b" "   # a full last chunk would leave the end ambiguous
+        chunks = [text[k:k + 50] for k in range(0, len(text), 50)]
+        self._report_id = self._report_id % 65535 + 1
+        for seq, chunk in enumerate(chunks):   # MAVLink 2 STATUSTEXT chunks (id, chunk_seq)
+            self.send(mav.MAVLink_statustext_message(mav.MAV_SEVERITY_NOTICE, chunk,
+                                                     self._report_id if len(chunks) > 1 else 0,
+                                                     seq))
 
     # -------------------------------------------------------------------------- receiving
     def receive(self, data: bytes, peer: Any) -> None:
         """Network thread: parse bytes from a peer, queue valid messages for the sim thread."""
+        stats = self.stats
         parser = self._parsers.get(peer)
         if parser is None:
-            parser = mav.MAVLink(None, srcSystem=self.sysid, srcComponent=1)
-            parser.robust_parsing = True
+            if len(self._parsers) > 64:   # peers come and go (or are spoofed): start afresh
+                self._parsers.clear()
+            if self.signing_key is not None:
+                parser = signing.VerifyingParser(self.signing_key, self.sysid)
+            else:
+                parser = mav.MAVLink(None, srcSystem=self.sysid, srcComponent=1)
+                parser.robust_parsing = True
             self._parsers[peer] = parser
         try:
             msgs = parser.parse_buffer(data) or []
         except Exception:  # pymavlink raises on some malformed input even when robust
-            self.stats["rx_bad"] += 1
+            msgs = []
+            stats["rx_bad"] += 1
             self.ctx.rx_errors += 1
-            return
+            parser.buf, parser.buf_index = bytearray(), 0
+        if isinstance(self.endpoint, UdpEndpoint) and parser.buf_len():
+            # a frame never spans datagrams: a truncated tail must not swallow the next one
+            stats["rx_bad"] += 1
+            self.ctx.rx_errors += 1
+            parser.buf, parser.buf_index = bytearray(), 0
+            parser.expected_length = mav.HEADER_LEN_V1 + 2
         for msg in msgs:
-            if msg.get_type() == "BAD_DATA":
-                self.stats["rx_bad"] += 1
+            kind = msg.get_type()
+            if kind == "BAD_DATA":
+                stats["rx_bad"] += 1
                 self.ctx.rx_errors += 1
                 continue
-            self.stats["rx"] += 1
+            stats["rx"] += 1
             self.ctx.rx_total += 1
             if self.tlog is not None:
                 self.tlog.write(msg.get_msgbuf())
+            if kind.startswith("UNKNOWN_"):
+                stats["rx_unknown"] += 1
+                continue
+            if msg._msgbuf[0] == mav.PROTOCOL_MARKER_V1:
+                stats["rx_mavlink1"] += 1
             if msg.get_srcSystem() == 0:
-                self.stats["rx_ignored"] += 1
+                stats["rx_ignored"] += 1
+                continue
+            if self.signing_key is not None and not msg._signed and \
+                    signing.needs_signature(kind):
+                stats["rx_unsigned"] += 1   # unsigned or wrongly signed: never acted on
+                self.ctx.rx_rejected += 1
+                continue
+            if self.inbox.qsize() >= INBOX_MAX:
+                stats["rx_dropped"] += 1
+                self.ctx.rx_dropped += 1
                 continue
             self.inbox.put((self, msg))
+
+    def _refused(self) -> None:
+        """Count a message refused for its content (bad value, unknown name, ...)."""
+        self.stats["rx_refused"] += 1
+        self.ctx.rx_refused += 1
 
     def _for_us(self, target_system: int, target_component: int | None = None) -> bool:
         ok = target_system in (0, self.sysid) and target_component in (None, 0, 1)
@@ -251,10 +332,21 @@ class MavlinkLink:
             row = decode_attitude(msg)
         ap = sim.autopilots[self.vehicle]
         if isinstance(row, str):
+            self.stats["rx_refused"] += 1
+            self.ctx.rx_refused += 1
             if row not in self._offboard_complaints:  # say it once, not 20 times a second
                 self._offboard_complaints.add(row)
                 ap.events.append(Notice(Severity.WARNING, f"Offboard {kind} ignored: {row}"))
             return
+        clamped = guard.clamp_setpoint(row, ap.params)
+        if clamped:
+            self.stats["sp_clamped"] += 1
+            self.ctx.sp_clamped += 1
+            for what in clamped:
+                if what not in self._clamp_told:   # the first time per kind
+                    self._clamp_told.add(what)
+                    ap.events.append(Notice(Severity.WARNING,
+                                            f"Offboard setpoint clamped: {what}"))
         self.offboard.seen()
         ap.offboard_setpoint(row)
         # judge the stream now: a mode switch queued right behind this setpoint must see it
@@ -269,9 +361,13 @@ class MavlinkLink:
         key = (msg.get_srcSystem(), msg.get_srcComponent(), msg.get_msgId(),
                bytes(msg.get_payload() or b""))
         now = time.monotonic()
-        for k, (seen, _, _) in list(self._recent.items()):
-            if now - seen > DUPLICATE_WINDOW_S:
-                del self._recent[k]
+        recent_cmds = self._recent
+        while recent_cmds:   # oldest first (insertion order): O(1) per command under a flood
+            oldest = next(iter(recent_cmds))
+            if now - recent_cmds[oldest][0] <= DUPLICATE_WINDOW_S and \
+                    len(recent_cmds) < RECENT_MAX:
+                break
+            del recent_cmds[oldest]
         ap = sim.autopilots[self.vehicle]
         recent = self._recent.get(key)
         if recent is not None and recent[2] == (ap.armed, ap.mode):
@@ -279,7 +375,11 @@ class MavlinkLink:
             self._ack(msg, recent[1])
             return
         result = self._command_result(msg, sim)
+        if result != mav.MAV_RESULT_ACCEPTED:
+            self.stats["rx_refused"] += 1
+            self.ctx.rx_refused += 1
         ap = sim.autopilots[self.vehicle]
+        self._recent.pop(key, None)
         self._recent[key] = (now, result, (ap.armed, ap.mode))
         self._ack(msg, result)
         self._after_ack(msg, sim, result)
@@ -294,7 +394,7 @@ class MavlinkLink:
         return RESULT[res.refusal] if not res.accepted else mav.MAV_RESULT_ACCEPTED
 
     def _mode_command(self, base: float, main: int, sub: int) -> cmds.Command | CommandResult:
-        if not int(base) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        if not _int(base, 0) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return CommandResult.refuse(Refusal.UNSUPPORTED, "Set mode denied: only PX4 custom modes")
         mode = px4.mode_from_px4(main, sub)
         if isinstance(mode, str):
@@ -327,6 +427,9 @@ class MavlinkLink:
                 if not math.isfinite(alt) or alt <= 0.0:
                     return self._run(sim, CommandResult.refuse(
                         Refusal.DENIED, f"Takeoff denied: altitude {z:g} m AMSL is not above home"))
+                if alt > guard.MAX_ALTITUDE_M:
+                    return self._run(sim, CommandResult.refuse(
+                        Refusal.DENIED, f"Takeoff denied: {alt:.3g} m above home is too high"))
             return self._run(sim, cmds.Takeoff(alt))
         if c == mav.MAV_CMD_NAV_LAND:
             return self._run(sim, cmds.Land())
@@ -335,7 +438,8 @@ class MavlinkLink:
         if c == mav.MAV_CMD_DO_REPOSITION:
             if not _int(p[1], 0) & 1:
                 return mav.MAV_RESULT_UNSUPPORTED  # PX4: needs MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
-            return self._run(sim, self._reposition(p, lat, lon, z, frame))
+            return self._run(sim, self._reposition(p, lat, lon, z, frame,
+                                                   sim.params[self.vehicle]["MPC_XY_VEL_MAX"]))
         if c == mav.MAV_CMD_DO_CHANGE_SPEED:
             if not (p[1] == p[1] and p[1] > 0):
                 return mav.MAV_RESULT_ACCEPTED  # -1 / NaN: no change
@@ -343,7 +447,15 @@ class MavlinkLink:
         if c == mav.MAV_CMD_DO_SET_HOME:
             if (p[0] == p[0] and p[0] > 0.5) or lat is None or lon is None:
                 return self._run(sim, cmds.SetHome())
+            if not (math.isfinite(lat) and math.isfinite(lon) and abs(lat) <= 90
+                    and abs(lon) <= 180):
+                return self._run(sim, CommandResult.refuse(Refusal.DENIED,
+                                                           "Set home denied: bad coordinates"))
             n, e, d = self._to_ned(lat, lon, z, frame)
+            problem = guard.position_problem(n, e, d)
+            if problem is not None:
+                return self._run(sim, CommandResult.refuse(Refusal.DENIED,
+                                                           f"Set home denied: {problem}"))
             return self._run(sim, cmds.SetHome(n, e, d))
         if c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
             return self._set_interval(_int(p[0]), p[1])
@@ -395,6 +507,8 @@ class MavlinkLink:
     def _set_interval(self, msg_id: int, interval_us: float) -> int:
         if msg_id not in BUILDERS or interval_us != interval_us:
             return mav.MAV_RESULT_FAILED
+        if math.isinf(interval_us):
+            return mav.MAV_RESULT_DENIED
         self._earliest_due_us = 0
         if interval_us < 0:
             self.intervals_us.pop(msg_id, None)
@@ -420,7 +534,7 @@ class MavlinkLink:
         return n, e, (math.nan if alt_amsl != alt_amsl else d)
 
     def _reposition(self, p: list[float], lat: float | None, lon: float | None, z: float,
-                    frame: int) -> cmds.Command | CommandResult:
+                    frame: int, speed_max_mps: float = math.inf) -> cmds.Command | CommandResult:
         n = e = d = None
         if lat is not None and lon is not None:
             if not (math.isfinite(lat) and math.isfinite(lon) and abs(lat) <= 90 and abs(lon) <= 180):
@@ -430,8 +544,13 @@ class MavlinkLink:
         elif z == z:
             _, _, dd = self._to_ned(self.ctx.home_lat_deg, self.ctx.home_lon_deg, z, frame)
             d = dd
+        problem = guard.position_problem(*(math.nan if v is None else v for v in (n, e, d)))
+        if problem is not None:
+            return CommandResult.refuse(Refusal.DENIED, f"Reposition denied: target {problem}")
         speed = p[0] if p[0] == p[0] and p[0] > 0 else None
-        yaw = p[3] if p[3] == p[3] else None
+        if speed is not None:
+            speed = min(speed, speed_max_mps)   # a silly speed is clamped, as PX4 does
+        yaw = p[3] if math.isfinite(p[3]) else None
         return cmds.Reposition(n, e, d, speed, yaw)
 
     # ------------------------------------------------------------------------- parameters
@@ -456,11 +575,13 @@ class MavlinkLink:
                 self.send(table.value_message(name))
             return  # PX4 does not answer unknown names
         if name not in table.index:
+            self._refused()
             sim.autopilots[self.vehicle].events.append(
                 Notice(Severity.WARNING, f"Param set denied: unknown parameter {name}"))
             return
         d = params.definition(name)
         if msg.param_type != MAV_TYPE[d.type]:
+            self._refused()
             sim.autopilots[self.vehicle].events.append(Notice(
                 Severity.WARNING, f"Param {name}: type {msg.param_type} given, it is "
                 f"{'INT32' if d.type is ParamType.INT32 else 'REAL32'}"))
@@ -468,5 +589,6 @@ class MavlinkLink:
             try:
                 params.set(name, decode_value(msg.param_type, msg.param_value))
             except ParamError as exc:
+                self._refused()
                 sim.autopilots[self.vehicle].events.append(Notice(Severity.WARNING, str(exc)))
         self.send(table.value_message(name))  # echo the stored value (old one if refused)

@@ -42,6 +42,10 @@ class LinkContext:
     home_lon_deg: float
     rx_errors: int = 0
     rx_total: int = 0
+    rx_refused: int = 0       # content refused (bad values, unknown names); SYS_STATUS count1
+    rx_rejected: int = 0      # unsigned / badly signed with signing on; count2
+    rx_dropped: int = 0       # inbox full (flood); count3
+    sp_clamped: int = 0       # setpoints clamped to the limits; count4
 
 
 def _ms(s: VehicleSnapshot) -> int:
@@ -66,7 +70,8 @@ def sys_status(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
     return mav.MAVLink_sys_status_message(
         SENSORS | PREARM, SENSORS | PREARM, health, 250, int(s.battery_voltage_v * 1000),
         int(s.battery_current_a * 100), int(round(s.battery_remaining * 100)),
-        min(drop, 10000), min(c.rx_errors, 65535), 0, 0, 0, 0)
+        min(drop, 10000), min(c.rx_errors, 65535), min(c.rx_refused, 65535),
+        min(c.rx_rejected, 65535), min(c.rx_dropped, 65535), min(c.sp_clamped, 65535))
 
 
 def gps_raw_int(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:

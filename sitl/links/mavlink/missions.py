@@ -7,6 +7,7 @@ MISSION_ACK; an invalid item aborts the upload with the matching error and keeps
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Callable
@@ -24,6 +25,7 @@ TIMEOUT_S = 5.0
 ACK_ERRORS = {
     "UNSUPPORTED_FRAME": mav.MAV_MISSION_UNSUPPORTED_FRAME,
     "INVALID_PARAM1": mav.MAV_MISSION_INVALID_PARAM1,
+    "INVALID_PARAM2": mav.MAV_MISSION_INVALID_PARAM2,
     "INVALID_PARAM5_X": mav.MAV_MISSION_INVALID_PARAM5_X,
     "INVALID_PARAM6_Y": mav.MAV_MISSION_INVALID_PARAM6_Y,
     "INVALID_PARAM7": mav.MAV_MISSION_INVALID_PARAM7,
@@ -44,7 +46,9 @@ class _Upload:
 def item_from_msg(msg: mav.MAVLink_message) -> ms.MissionItem:
     """A stored item from MISSION_ITEM_INT (or the float MISSION_ITEM, converted to degE7)."""
     if msg.get_type() == "MISSION_ITEM":
-        x, y = int(round(msg.x * 1e7)), int(round(msg.y * 1e7))
+        # degrees as float: out of range (NaN, Inf, huge) becomes INT32_MAX, refused later
+        x, y = (int(round(v * 1e7)) if math.isfinite(v) and abs(v) <= 360 else 2**31 - 1
+                for v in (msg.x, msg.y))
     else:
         x, y = msg.x, msg.y
     return ms.MissionItem(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue,
@@ -63,6 +67,7 @@ class MissionService:
 
     def __init__(self, send: Callable[[mav.MAVLink_message], None]) -> None:
         self.send = send
+        self.on_refused: Callable[[], None] = lambda: None   # the link's counter
         self.upload: _Upload | None = None
 
     def _ack(self, peer: tuple[int, int], mission_type: int, result: int) -> None:
@@ -78,10 +83,12 @@ class MissionService:
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
         mtype = getattr(msg, "mission_type", 0)
         if mtype not in (0, 1, 2):
+            self.on_refused()
             self._ack(peer, mtype, mav.MAV_MISSION_UNSUPPORTED)
             return
         if kind == "MISSION_COUNT":
             if msg.count > ms.MAX_ITEMS:
+                self.on_refused()
                 self._ack(peer, mtype, mav.MAV_MISSION_NO_SPACE)
                 ap.events.append(Notice(Severity.WARNING,
                                         f"Mission denied: {msg.count} items > {ms.MAX_ITEMS}"))
@@ -104,6 +111,7 @@ class MissionService:
             item = item_from_msg(msg)
             problem = ms.validate_item(item) if mtype == 0 else None
             if problem is not None:
+                self.on_refused()
                 self.upload = None
                 self._ack(peer, mtype, ACK_ERRORS[problem])
                 ap.events.append(Notice(Severity.WARNING,

@@ -122,7 +122,7 @@ def decode_attitude(msg: mav.MAVLink_message) -> np.ndarray | str:
     thrust = float(msg.thrust)
     if mask & ATT_IGNORE_THRUST or not math.isfinite(thrust):
         return "collective thrust missing"
-    row[SP_THRUST] = min(1.0, max(0.0, thrust))
+    row[SP_THRUST] = thrust   # the link's guard clamps it to 0..1 (and says so)
     rates = [float(msg.body_roll_rate), float(msg.body_pitch_rate), float(msg.body_yaw_rate)]
     if not mask & ATT_IGNORE_ATTITUDE:
         q = np.array(msg.q, dtype=float)
