@@ -90,6 +90,16 @@ class Vehicle:
     def landed_state(self) -> LandedState:
         return self._sim.autopilots[self.index].landed_state
 
+    @property
+    def crashed(self) -> bool:
+        """Has crash detection fired (cleared by a reboot)?"""
+        return self._sim.autopilots[self.index].crashed
+
+    def gcs_heartbeat(self) -> None:
+        """A ground station's HEARTBEAT arrives now (what the links do for MAV_TYPE_GCS); the
+        GCS-link-loss failsafe (NAV_DLL_ACT) watches these on sim time."""
+        self._sim.autopilots[self.index].gcs_heartbeat(self._sim.t_s)
+
     def events(self) -> list[Notice]:
         """What the vehicle said (STATUSTEXT) since the last call."""
         ap = self._sim.autopilots[self.index]

@@ -14,6 +14,7 @@ from enum import Enum
 import numpy as np
 
 from sitl.autopilot import mission as ms
+from sitl.autopilot.failsafe import Failsafes, blind_descent_setpoint
 from sitl.autopilot.land_detector import LandDetector
 from sitl.autopilot.modes import (
     CommandResult, FlightMode, LandedState, Notice, Refusal, Severity,
@@ -107,6 +108,8 @@ class Autopilot:
         self._param_version = -1
         self._yaw_rate_max_radps = 0.0
         self._weight_n = model.mass_kg * model.gravity_mps2   # the model is frozen
+        # GCS link, battery, GPS, geofence, crash (sitl.autopilot.failsafe)
+        self.failsafe = Failsafes(self)
 
     # ----------------------------------------------------------------- state the outside reads
     @property
@@ -127,7 +130,21 @@ class Autopilot:
     @property
     def can_arm(self) -> bool:
         """Would an arm command be accepted now (the pre-arm check)?"""
-        return not self.armed and self.landed
+        return not self.armed and self.landed and self.failsafe.arming_blocker() is None
+
+    @property
+    def crashed(self) -> bool:
+        """Has crash detection fired (until a reboot)?"""
+        return self.failsafe.crashed
+
+    @property
+    def gps_ok(self) -> bool:
+        """Is the position valid (no GPS loss longer than COM_POS_FS_DELAY)?"""
+        return self.failsafe.gps_ok
+
+    def gcs_heartbeat(self, t_s: float, wall_s: float | None = None) -> None:
+        """A ground station's HEARTBEAT arrived (links: wall_s = time.monotonic())."""
+        self.failsafe.gcs_heartbeat(t_s, wall_s)
 
     def _notice(self, text: str, severity: Severity = Severity.INFO) -> None:
         self.events.append(Notice(severity, text))
@@ -151,6 +168,9 @@ class Autopilot:
             return CommandResult.ok()
         if not self.landed and not force:
             return self._refuse(Refusal.TEMPORARILY_REJECTED, "Arming denied: not landed")
+        blocker = None if force else self.failsafe.arming_blocker()   # 21196 overrides
+        if blocker is not None:
+            return self._refuse(Refusal.TEMPORARILY_REJECTED, blocker)
         self.armed = True
         self._armed_at_s = self._t_s
         self._has_flown = False
@@ -255,6 +275,8 @@ class Autopilot:
     def set_plan(self, mission_type: int, items: list[ms.MissionItem]) -> None:
         """Replace the stored items of one mission type (0 mission, 1 fence, 2 rally)."""
         self.plan.set(mission_type, items)
+        if mission_type == 1:
+            self.failsafe.set_fence(items)
         if mission_type == 0:
             current = [k for k, it in enumerate(items) if it.current]
             self.mission_seq = current[0] if current else 0
@@ -596,6 +618,9 @@ class Autopilot:
             self._notice("Landing detected")
         if self.armed and landed:  # (_auto_disarm does nothing otherwise)
             self._auto_disarm()
+        fs = self.failsafe
+        if t_s >= fs.next_check_s or e[VEL_D] > fs.crash_vd_mps:  # (10 Hz, or falling fast)
+            fs.check(t_s, e, height)
         sp.fill(_NAN)
         if not self.armed:
             sp[SP_KIND] = _KIND_OFF
@@ -683,6 +708,8 @@ class Autopilot:
             sp[_SP_PD] = _NAN
             sp[_SP_VD] = self._descent_speed(height_m)
             sp[_SP_AD] = _NAN
+            if mode is _LAND and self.failsafe.blind_descent:
+                blind_descent_setpoint(sp)
         if mode is _TAKEOFF and traj.arrived and self._est is not None and \
                 abs(float(self._est[POS_D]) - traj.target[2]) < ARRIVED_RADIUS_M:
             self._notice("Takeoff complete")

@@ -96,6 +96,8 @@ class Simulation:
         self.battery = Battery(np.array([m.battery_cells for m in models]),
                                np.array([m.battery_capacity_mah for m in models]),
                                np.array([m.battery_resistance_ohm for m in models]))
+        for i, ap in enumerate(self.autopilots):  # failsafes read the battery and GPS fix
+            ap.failsafe.bind(self.battery, self.sensors, i)
         self._cm = np.array([m.cm for m in models])
         self._home_geo: dict[int, tuple] = {}
         self._prev_vel = self.bodies.state[:, VEL].copy()
@@ -134,6 +136,7 @@ class Simulation:
         self._prev_vel[i] = self.bodies.state[i, VEL]
         self._accel_ned[i] = 0.0
         self.autopilots[i] = self._new_autopilot(i)
+        self.autopilots[i].failsafe.bind(self.battery, self.sensors, i)
         self._frame_gen += 1
 
     def _param_listener(self, i: int) -> Callable[[str, float], None]:

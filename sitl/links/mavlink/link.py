@@ -220,7 +220,10 @@ class MavlinkLink:
     def handle(self, msg: mav.MAVLink_message, sim: "Simulation") -> None:
         """Act on one received message (simulation thread)."""
         kind = msg.get_type()
-        if kind in ("COMMAND_LONG", "COMMAND_INT"):
+        if kind == "HEARTBEAT":
+            if msg.type == mav.MAV_TYPE_GCS:  # (PX4's GCS link loss counts only these)
+                sim.autopilots[self.vehicle].gcs_heartbeat(sim.t_s, time.monotonic())
+        elif kind in ("COMMAND_LONG", "COMMAND_INT"):
             if self._for_us(msg.target_system, msg.target_component):
                 self._command(msg, sim)
         elif kind == "SET_MODE":
