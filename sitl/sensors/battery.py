@@ -33,6 +33,13 @@ class Battery:
         soc = np.clip(1.0 - self.consumed_mah / self.capacity_mah, 0.0, 1.0)
         return np.fmin(soc, self.soc_fault)
 
+    def remaining_of(self, i: int) -> float:
+        """Vehicle i's state of charge, 0..1 (with an injected failure's cap), for one vehicle
+        without touching the others' arrays."""
+        soc = min(1.0, max(0.0, 1.0 - float(self.consumed_mah[i]) / float(self.capacity_mah[i])))
+        fault = float(self.soc_fault[i])
+        return fault if fault < soc else soc   # NaN (healthy) compares False
+
     def update(self, dt_s: float, rotor_speed_radps: np.ndarray, cm: np.ndarray,
                armed: np.ndarray) -> None:
         """Draw the rotors' shaft power (sum cM Omega^3) plus avionics for dt_s."""
