@@ -10,8 +10,15 @@ from sitl import __version__
 from sitl.config.errors import ConfigError
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: 'sitl run: error: ... (see sitl run --help)', exit 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def _build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="sitl", description="PX4-compatible MAVLink software-in-the-loop quadcopter.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--version", action="version", version=f"sitl {__version__}")
@@ -24,7 +31,7 @@ def _build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--plot", metavar="FILE.png", help="draw the run into one PNG")
     sim.add_argument("--integrator", choices=("document", "rk4"),
                      help="override the scenario's [run] integrator")
-    sim.add_argument("--speed-factor", type=_positive_float, metavar="X",
+    sim.add_argument("--speed-factor", type=_speed_factor, metavar="X",
                      help="closed loop: run paced at X times real time instead of free run")
     plot = sub.add_parser(
         "plot", help="draw a flight log (.tlog from sitl run --log, or a sitl simulate CSV)",
@@ -50,7 +57,7 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--count", type=_positive_int, metavar="N",
                      help="fly N vehicles (instances I..I+N-1, spread on a 3 m grid); default: "
                      "the scenario's [[vehicles]], or 1")
-    run.add_argument("--speed-factor", type=_positive_float, default=1.0, metavar="X",
+    run.add_argument("--speed-factor", type=_speed_factor, default=1.0, metavar="X",
                      help="run at X times real time")
     clock = run.add_mutually_exclusive_group()
     clock.add_argument("--free-run", action="store_true", help="run as fast as the CPU allows")
@@ -127,12 +134,52 @@ def _positive_float(text: str) -> float:
     return value
 
 
+MIN_SPEED_FACTOR = 0.01   # slower would stall a stop request for seconds in one paced sleep
+
+
+def _speed_factor(text: str) -> float:
+    value = _positive_float(text)
+    if value < MIN_SPEED_FACTOR:
+        raise argparse.ArgumentTypeError(f"must be >= {MIN_SPEED_FACTOR:g}, got {text!r}")
+    return value
+
+
+class _UsageError(Exception):
+    """A bad command-line value found after parsing: one line, exit 2."""
+
+
+def _output_file(path: str | None, flag: str) -> None:
+    """Refuse, before any work, an output path that cannot be a file."""
+    if path is None:
+        return
+    from pathlib import Path
+
+    p = Path(path)
+    if p.is_dir():
+        raise _UsageError(f"{flag} {path}: is a directory, expected a file name")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise _UsageError(f"{flag} {path}: directory {parent} does not exist")
+
+
+def _input_file(path: str, what: str) -> None:
+    from pathlib import Path
+
+    p = Path(path)
+    if not p.exists():
+        raise _UsageError(f"{path}: {what} not found")
+    if not p.is_file():
+        raise _UsageError(f"{path}: is a directory, expected a {what}")
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from sitl.config import load_scenario
     from sitl.output.csvlog import write_csv
     from sitl.physics.bodies import Integrator
     from sitl.sim.runner import simulate_scenario
 
+    _output_file(args.out, "--out")
+    _output_file(args.plot, "--plot")
     scenario = load_scenario(args.scenario)
     integrator = Integrator(args.integrator) if args.integrator else None
     pacer = None
@@ -201,6 +248,8 @@ def _boot_beacon(args: argparse.Namespace):
     for i in _boot_instances(args):
         if max(args.api_local_base, args.api_port_base, args.gcs_local_base) + i > 65535:
             break
+        if i + 1 > 255:   # no such MAVLink system id: the loader says so properly
+            break
         beacon.announce((args.bind, args.api_local_base + i), (args.bind, args.api_port_base + i),
                         i + 1)
         beacon.announce((args.bind, args.gcs_local_base + i), (args.bind, args.gcs_port), i + 1)
@@ -236,6 +285,8 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser, beacon) -> i
                           "sitl simulate")
     if args.lockstep and args.control_port is None:
         parser.error("--lockstep needs --control-port (the simulation waits for step requests)")
+    if args.truth_log and Path(args.truth_log).is_dir():
+        parser.error(f"--truth-log {args.truth_log}: is a directory, expected a file name")
     options = RunOptions(
         instance=args.instance, count=args.count, speed_factor=args.speed_factor,
         free_run=args.free_run, lockstep=args.lockstep, home=args.home, extra_links=links,
@@ -274,6 +325,9 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser, beacon) -> i
         truth = TruthLog(args.truth_log, sim, [i + 1 for i in runtime.instances], every)
         runtime.step_hooks.append(truth.record)
         closers.append(truth.close)
+        from sitl.output.logfile import LogAlarm
+
+        runtime.tick_hooks.append(LogAlarm([(truth.file, range(sim.n))], runtime.links))
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: runtime.stop())
     for line in lines:
@@ -296,6 +350,8 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     from sitl.output.flightlog import load_flight
     from sitl.output.plot import plot_flight
 
+    _input_file(args.log, "flight log (.tlog or .csv)")
+    _output_file(args.out, "--out")
     out = args.out or str(Path(args.log).with_suffix(".png"))
     try:
         plot_flight(load_flight(args.log), out)
@@ -333,6 +389,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "check-config":
             print("hint: the README's 'Scenario files' and 'Vehicle files' sections list every "
                   "key", file=sys.stderr)
+        return 2
+    except _UsageError as exc:
+        print(f"sitl {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:   # e.g. an output that cannot be written after all (full disk)
+        what = "cannot write " if args.command in ("simulate", "plot") else ""
+        name = exc.filename or ("the output" if what else "")
+        print(f"sitl {args.command}: error: {what}{name}{': ' if name else ''}"
+              f"{exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

@@ -1,18 +1,37 @@
 """Telemetry logs (.tlog): each MAVLink packet prefixed by its big-endian unix time in us.
 
 Readable by pymavlink (mavutil.mavlink_connection(path)), mavlogdump.py, MAVProxy and QGC.
-Flushed at least once a second; a write error is reported once and logging stops.
+Every packet in and out of every link of a vehicle goes into that vehicle's file.  Written by
+whole records at least every 0.5 s of wall-clock time (sitl.output.logfile): after a SIGKILL the
+file is readable up to the last flush; a write error is reported once and logging stops.
 """
 
 from __future__ import annotations
 
 import struct
-import sys
-import threading
 import time
 from pathlib import Path
 
-FLUSH_PERIOD_S = 1.0
+from sitl.output.logfile import LogFile
+
+_STAMP = struct.Struct(">Q")
+
+
+def whole_records(data: bytes | bytearray | memoryview) -> int:
+    """Length of the complete (stamp, MAVLink 1 or 2 frame) records at the start of data."""
+    i, size = 0, len(data)
+    while i + 11 <= size:
+        magic = data[i + 8]
+        if magic == 0xFD:   # MAVLink 2: 10-byte header, payload, CRC, optional signature
+            n = 8 + 12 + data[i + 9] + (13 if data[i + 10] & 1 else 0)
+        elif magic == 0xFE:  # MAVLink 1: 6-byte header, payload, CRC
+            n = 8 + 8 + data[i + 9]
+        else:
+            break
+        if i + n > size:
+            break
+        i += n
+    return i
 
 
 class TlogWriter:
@@ -20,40 +39,15 @@ class TlogWriter:
 
     def __init__(self, path: Path) -> None:
         self.path = path
-        self._lock = threading.Lock()
-        self._fh = None
-        self._last_flush = time.monotonic()
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            self._fh = open(path, "ab")
-        except OSError as exc:
-            self._fail(exc)
+        self.file = LogFile(path, "Telemetry log", whole=whole_records)
 
-    def _fail(self, exc: OSError) -> None:
-        print(f"sitl: warning: cannot write log {self.path}: {exc.strerror}; "
-              "the flight continues without it", file=sys.stderr)
-        self._fh = None
+    def write(self, packet: bytes | bytearray) -> None:
+        """Log one packet (a whole MAVLink frame) stamped with the wall clock."""
+        if self.file.ok:
+            self.file.append(_STAMP.pack(int(time.time() * 1e6)) + packet)
 
-    def write(self, packet: bytes) -> None:
-        if self._fh is None:
-            return
-        with self._lock:
-            if self._fh is None:
-                return
-            try:
-                self._fh.write(struct.pack(">Q", int(time.time() * 1e6)) + bytes(packet))
-                now = time.monotonic()
-                if now - self._last_flush >= FLUSH_PERIOD_S:
-                    self._fh.flush()
-                    self._last_flush = now
-            except OSError as exc:
-                self._fail(exc)
+    def flush(self) -> None:
+        self.file.flush()
 
     def close(self) -> None:
-        with self._lock:
-            if self._fh is not None:
-                try:
-                    self._fh.close()
-                except OSError:
-                    pass
-                self._fh = None
+        self.file.close()

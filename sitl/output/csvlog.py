@@ -18,7 +18,16 @@ def write_csv(path: str | Path, columns: Sequence[str], rows: np.ndarray) -> Non
 
 def read_csv(path: str | Path) -> tuple[list[str], np.ndarray]:
     """Read a CSV written by write_csv: (columns, rows)."""
-    with open(path, encoding="ascii") as fh:
-        columns = fh.readline().strip().split(",")
-    rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    import warnings
+
+    try:
+        with open(path, encoding="ascii") as fh:
+            columns = fh.readline().strip().split(",")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")   # an empty file is reported below, once
+            rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise ValueError(f"{path}: not a CSV of numbers under a header line ({exc})") from None
+    if rows.size == 0:
+        raise ValueError(f"{path}: no rows under the header line")
     return columns, rows

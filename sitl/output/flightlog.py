@@ -54,7 +54,8 @@ def from_csv(path: str | Path) -> FlightData:
                 modes.append((float(t), CSV_MODE_NAMES[int(code)]))
                 last = code
     track = _cols(rows, idx, ["x", "y", "z"])
-    assert track is not None
+    if track is None:
+        raise ValueError(f"{path}: not a sitl simulate CSV (it needs columns t, x, y, z)")
     return FlightData(str(path), track, _cols(rows, idx, ["roll", "pitch", "yaw"]),
                       _cols(rows, idx, ["vx", "vy", "vz"]), _cols(rows, idx, ["wx", "wy", "wz"]),
                       _cols(rows, idx, rotor_names) if rotor_names else None, "rad/s", None,

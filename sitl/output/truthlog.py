@@ -1,22 +1,24 @@
 """Ground-truth log: every vehicle's true state as CSV rows, exact to the last bit.
 
 Floats are written with 17 significant digits (they read back to the same doubles), so two
-runs can be compared byte for byte.  Rows are buffered and flushed at least once a second."""
+runs can be compared byte for byte.  Rows are buffered and written as whole lines at least every
+0.5 s of wall-clock time (sitl.output.logfile): after a SIGKILL the file holds complete rows
+only; a write error is reported once and the log stops, the flight goes on."""
 
 from __future__ import annotations
 
-import time
+import io
+import threading
 from pathlib import Path
-from typing import TextIO
 
 import numpy as np
 
+from sitl.output.logfile import LogFile, whole_lines
 from sitl.physics.state import OMEGA, POS, QUAT, VEL
 from sitl.sim.simulation import Simulation
 
 STATE_COLUMNS = ("n_m", "e_m", "d_m", "vn_mps", "ve_mps", "vd_mps", "qw", "qx", "qy", "qz")
 RATE_COLUMNS = ("p_radps", "q_radps", "r_radps")
-FLUSH_S = 1.0
 
 
 class TruthLog:
@@ -25,37 +27,42 @@ class TruthLog:
     def __init__(self, path: str | Path, sim: Simulation, sysids: list[int],
                  every_steps: int = 1) -> None:
         self.path = Path(path)
-        self._fh: TextIO = open(self.path, "w", encoding="ascii", newline="\n")
+        self._rows: list[np.ndarray] = []
+        self._lock = threading.Lock()
+        self.file = LogFile(self.path, "Truth log", truncate=True, whole=whole_lines)
+        self.file.pre_flush = self._format   # rows become text on the flusher thread
         self._sysids = np.array(sysids, dtype=float)[:, None]
         self._every = max(1, every_steps)
         self._n_rot = sim.bodies.rotor_speed_radps.shape[1]
         cols = ["t_us", "sysid", *STATE_COLUMNS, *RATE_COLUMNS,
                 *(f"rotor{k + 1}_radps" for k in range(self._n_rot))]
-        self._fh.write(",".join(cols) + "\n")
-        self._rows: list[np.ndarray] = []
-        self._last_flush = time.monotonic()
+        self.file.append((",".join(cols) + "\n").encode("ascii"))
         self.record(sim)
 
     def record(self, sim: Simulation) -> None:
         """Hook for every physics step; keeps every `every_steps`-th."""
-        if sim.physics_steps % self._every:
+        if sim.physics_steps % self._every or not self.file.ok:
             return
         s = sim.bodies.state
         block = np.hstack((np.full((sim.n, 1), float(sim.t_us)), self._sysids, s[:, POS],
                            s[:, VEL], s[:, QUAT], s[:, OMEGA], sim.bodies.rotor_speed_radps))
-        self._rows.append(block)
-        if time.monotonic() - self._last_flush >= FLUSH_S:
-            self.flush()
+        with self._lock:
+            self._rows.append(block)
+
+    def _format(self) -> None:
+        """The buffered rows as whole CSV lines, queued for the file in one record."""
+        with self._lock:
+            rows, self._rows = self._rows, []
+        if rows:
+            data = np.vstack(rows)
+            text = io.StringIO()
+            fmt = ["%d", "%d"] + ["%.17g"] * (data.shape[1] - 2)
+            np.savetxt(text, data, fmt=fmt, delimiter=",")
+            self.file.append(text.getvalue().encode("ascii"))
 
     def flush(self) -> None:
-        if self._rows and not self._fh.closed:
-            data = np.vstack(self._rows)
-            self._rows.clear()
-            fmt = ["%d", "%d"] + ["%.17g"] * (data.shape[1] - 2)
-            np.savetxt(self._fh, data, fmt=fmt, delimiter=",")
-            self._fh.flush()
-        self._last_flush = time.monotonic()
+        """Write every buffered row now."""
+        self.file.flush()
 
     def close(self) -> None:
-        self.flush()
-        self._fh.close()
+        self.file.close()

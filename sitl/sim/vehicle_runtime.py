@@ -16,6 +16,7 @@ from sitl.links.mavlink.endpoints import EndpointSpec, UdpEndpoint, open_endpoin
 from sitl.links.mavlink.link import MavlinkLink
 from sitl.links.mavlink.messages import LinkContext, LinkProfile
 from sitl.links.tlog import TlogWriter
+from sitl.output.logfile import LogAlarm
 from sitl.sim.build import (
     MAX_MAVLINK_SYSID, RunSettings, build_fleet, default_vehicle, fleet_members,
 )
@@ -60,6 +61,19 @@ def _clock_kind(options: RunOptions) -> ClockKind:
     return ClockKind.FREE_RUN if options.free_run else ClockKind.REAL_TIME
 
 
+def _check_ports(options: RunOptions, top_instance: int) -> None:
+    """Every vehicle's ports exist (base + instance <= 65535), or one clear error."""
+    p = options.ports
+    bases = [("--api-port-base", p.api_remote_base), ("--api-local-base", p.api_local_base)]
+    if options.gcs_link:
+        bases.append(("--gcs-local-base", p.gcs_local_base))
+    bases += [(f"--link {spec.describe()}", spec.port) for spec in options.extra_links]
+    for name, base in bases:
+        if base + top_instance > 65535:
+            raise ValueError(f"{name}: port {base} + instance {top_instance} = "
+                             f"{base + top_instance}, beyond 65535; choose a lower port")
+
+
 def build_runtime(options: RunOptions, scenario: Scenario | None = None,
                   beacon: BootBeacon | None = None) -> tuple[Runtime, list[str]]:
     """The simulation, its links (sockets bound, or taken over from the boot beacon) and the
@@ -74,6 +88,7 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
         raise ValueError(f"MAVLink system ids go up to {MAX_MAVLINK_SYSID}: instance "
                          f"{too_high[0]} would be system id {too_high[0] + 1}; fly at most "
                          f"{MAX_MAVLINK_SYSID} vehicles per MAVLink world (more: sitl.api)")
+    _check_ports(options, max(m.instance for m in members))
     settings = RunSettings.of(scenario, home=options.home, ground=True)
     sim = build_fleet(members, settings, scenario.config.params if scenario else None)
     wall_epoch_us = int(time.time() * 1e6)
@@ -81,6 +96,7 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
     p = options.ports
     links: list[MavlinkLink] = []
     lines: list[str] = []
+    tlogs: list[tuple[TlogWriter, int]] = []
     for k, member in enumerate(members):
         i, sysid = member.instance, member.sysid
         lat0, lon0, alt0 = sim.autopilots[k].origin   # its local frame's geodetic origin
@@ -88,6 +104,8 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
                           wall_epoch_us=wall_epoch_us, home_alt_m=alt0, home_lat_deg=lat0,
                           home_lon_deg=lon0)
         tlog = TlogWriter(options.log_dir / f"vehicle{sysid}.tlog") if options.log_dir else None
+        if tlog is not None:
+            tlogs.append((tlog, k))
         api_remote = (p.host, p.api_remote_base + i)
         api = udp((p.host, p.api_local_base + i), api_remote)
         links.append(MavlinkLink(api, "api", k, sysid, LinkProfile.ONBOARD, ctx, inbox, execute,
@@ -122,4 +140,6 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
                       timeline=timeline, disturbances=disturbances,
                       end_us=None if options.duration_s is None
                       else int(round(options.duration_s * 1e6)))
+    if tlogs:   # a tlog that cannot be written is told to the vehicle's clients once
+        runtime.tick_hooks.append(LogAlarm([(t.file, [k]) for t, k in tlogs], links))
     return runtime, lines
