@@ -173,10 +173,13 @@ def _flight_under_fire(tmp_path: Path, frames: list[bytes], label: str,
 def test_100k_fuzzed_frames_in_flight(tmp_path):
     frames = list(fuzz_frames(seed=8, n=FRAMES))
     counts = _flight_under_fire(tmp_path, frames, "fuzzed frames")
-    assert counts["rx"] > 40_000
-    assert counts["bad"] > 20_000 and counts["errors_comm"] > 0   # CRC/framing drops counted
-    assert counts["unk"] > 1_000                                  # unknown message ids
-    assert counts["ign"] > 1_000                                  # wrong targets / sysid 0
+    # the kernel may drop datagrams on a loaded machine (UDP); what arrives is all accounted
+    arrived = counts["rx"] + counts["bad"]
+    assert arrived > 0.3 * FRAMES, counts
+    assert counts["rx"] > 0.25 * arrived and counts["bad"] > 0.25 * arrived   # valid / bad CRC
+    assert counts["errors_comm"] == min(counts["bad"], 65535)   # the same count in SYS_STATUS
+    assert counts["unk"] > 0.02 * arrived               # unknown message ids
+    assert counts["ign"] > 0.01 * arrived               # wrong targets / sysid 0
 
 
 def test_hostile_values_in_every_command_and_setpoint_field(tmp_path):

@@ -47,6 +47,9 @@ def parse_endpoint(text: str) -> EndpointSpec:
     return EndpointSpec(kinds[kind], host or "127.0.0.1", port)
 
 
+RCVBUF_BYTES = 1 << 20
+
+
 class UdpEndpoint:
     """A bound UDP socket that sends to fixed remotes and to every peer that talks to it."""
 
@@ -62,6 +65,10 @@ class UdpEndpoint:
                 self.sock.close()
                 raise EndpointError(f"cannot bind UDP {bind[0]}:{bind[1]}: {exc.strerror}") \
                     from None
+        try:   # room for bursts (the kernel caps it at net.core.rmem_max)
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
+        except OSError:
+            pass
         self.sock.setblocking(False)
         self.local = self.sock.getsockname()
         self.fixed = list(remotes)
