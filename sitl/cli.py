@@ -8,6 +8,7 @@ from collections.abc import Sequence
 
 from sitl import __version__
 from sitl.config.errors import ConfigError
+from sitl.links.zenoh import cli as zenoh_cli
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -81,6 +82,8 @@ def _build_parser() -> argparse.ArgumentParser:
                      help="the GCS link is bound to PORT+I")
     run.add_argument("--bind", default="127.0.0.1", metavar="HOST",
                      help="address of the default links (another interface only when named)")
+    zenoh_cli.add_run_arguments(run, _positive_float)
+    zenoh_cli.add_world_parser(sub, _positive_float)
     return parser
 
 
@@ -174,7 +177,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 def _boot_instances(args: argparse.Namespace) -> list[int]:
     """The instances `sitl run` will fly, guessed cheaply (stdlib only) for the boot beacon;
     [] when unsure (the real loader then reports any problem)."""
-    if args.instance < 0:
+    if args.instance < 0 or args.connect:   # a world worker learns its instances later
         return []
     if args.config:
         import tomllib
@@ -236,6 +239,13 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser, beacon) -> i
                           "sitl simulate")
     if args.lockstep and args.control_port is None:
         parser.error("--lockstep needs --control-port (the simulation waits for step requests)")
+    zen = None
+    if zenoh_cli.wanted(args):
+        try:
+            zen = zenoh_cli.ZenohRun(args)   # a world worker gets its instances and clock here
+        except ValueError as exc:
+            print(f"sitl: error: {exc}", file=sys.stderr)
+            return 2
     options = RunOptions(
         instance=args.instance, count=args.count, speed_factor=args.speed_factor,
         free_run=args.free_run, lockstep=args.lockstep, home=args.home, extra_links=links,
@@ -252,6 +262,13 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser, beacon) -> i
               "see --instance, --api-port-base, --gcs-local-base)", file=sys.stderr)
         return 2
     closers = []
+    if zen is not None:
+        try:
+            lines += zen.attach(runtime, args.zenoh_rate)
+        except ValueError as exc:
+            print(f"sitl: error: {exc}", file=sys.stderr)
+            return 2
+        closers.append(zen.close)
     if args.control_port is not None:
         from sitl.links.control import ControlServer
 
@@ -325,7 +342,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = _build_parser()
     args = parser.parse_args(argv)
     commands = {"simulate": _cmd_simulate, "run": lambda a: _cmd_run(a, parser),
-                "plot": _cmd_plot, "params": _cmd_params, "check-config": _cmd_check_config}
+                "plot": _cmd_plot, "params": _cmd_params, "check-config": _cmd_check_config,
+                "world": zenoh_cli.cmd_world}
     try:
         return commands[args.command](args)
     except ConfigError as exc:

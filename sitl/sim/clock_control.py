@@ -124,6 +124,16 @@ class ClockControl:
             self._cv.notify_all()
             return self._target_steps
 
+    def allow_steps(self, physics_steps: int) -> int:
+        """Lockstep: allow running up to an absolute physics-step count (atomic, so a
+        controller on another thread cannot race the simulation's progress)."""
+        with self._cv:
+            if self._kind is not ClockKind.LOCKSTEP:
+                raise ValueError("allow_steps needs lockstep mode")
+            self._target_steps = max(self._target_steps, physics_steps)
+            self._cv.notify_all()
+            return self._target_steps
+
     def run_until(self, t_us: int) -> int:
         """Lockstep: allow physics steps until sim time reaches t_us; returns the step count."""
         with self._cv:

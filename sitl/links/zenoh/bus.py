@@ -1,0 +1,125 @@
+"""A process's vehicles on the Zenoh world bus: state and status out, commands in, `get`
+answers for params and info, and a view of every other vehicle's state in the world."""
+
+from __future__ import annotations
+
+import json
+import threading
+from collections.abc import Sequence
+from queue import SimpleQueue
+
+import zenoh
+
+from sitl.links.zenoh import codec, keys
+from sitl.links.zenoh.commands import CommandHandler, Execute
+from sitl.links.zenoh.publisher import StatePublisher
+from sitl.sim.simulation import Simulation
+
+
+class WorldView:
+    """The latest decoded state of every vehicle in the world (any process), by vehicle id.
+    Filled on Zenoh's threads; read `states` (a dict; copy it to iterate safely)."""
+
+    def __init__(self, session: zenoh.Session, world: str) -> None:
+        self.states: dict[int, codec.State] = {}
+        self.rx_bad = 0
+        self._sub = session.declare_subscriber(keys.vehicle(world, "*", "state"), self._on)
+
+    def _on(self, sample: zenoh.Sample) -> None:
+        try:
+            st = codec.decode(sample.payload.to_bytes())
+        except codec.DecodeError:
+            self.rx_bad += 1
+            return
+        self.states[st.vehicle_id] = st
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+class VehicleBus:
+    """Everything one process puts on the bus for its vehicles (sim index k <-> ids[k])."""
+
+    def __init__(self, session: zenoh.Session, world: str, sim: Simulation,
+                 vehicle_ids: Sequence[int], inbox: SimpleQueue, execute: Execute,
+                 rate_hz: float = 50.0, see_world: bool = True,
+                 info: dict | None = None) -> None:
+        self.session = session
+        self.world = world
+        self.sim = sim
+        self.ids = list(vehicle_ids)
+        self._index = {v: k for k, v in enumerate(self.ids)}
+        self.inbox = inbox
+        self.extra_info = info or {}
+        self.states = StatePublisher(session, world, sim, self.ids, rate_hz)
+        self._ack_pubs = [session.declare_publisher(keys.vehicle(world, v, "cmd/ack"))
+                          for v in self.ids]
+        self.commands = CommandHandler(execute, self._ack, len(self.ids))
+        self._lock = threading.Lock()
+        self._decl = [
+            session.declare_subscriber(keys.vehicle(world, "*", "cmd"), self._on_cmd),
+            session.declare_queryable(keys.vehicle(world, "*", "params"), self._on_params),
+            session.declare_queryable(keys.vehicle(world, "*", "info"), self._on_info),
+        ]
+        self.world_view = WorldView(session, world) if see_world else None
+
+    # ------------------------------------------------------------------ simulation thread
+    def attach(self, runtime, publish_now: bool = True) -> None:
+        """Hook into a Runtime: publishing on sim time, our offboard streams judged per tick."""
+        if self.states.needs_step_hook:
+            runtime.step_hooks.append(self.states.on_step)
+        else:
+            runtime.tick_hooks.append(self.states.on_step)
+        everyone = range(len(self.ids))
+        runtime.tick_hooks.append(lambda sim: self.commands.keep_offboard_alive(sim, everyone))
+        if publish_now:   # the initial state, at once
+            self.states.publish(self.sim)
+
+    def _ack(self, k: int, body: dict) -> None:
+        self._ack_pubs[k].put(json.dumps(body))
+        self.states.publish_status(self.sim)
+
+    # --------------------------------------------------------------------- Zenoh threads
+    def _on_cmd(self, sample: zenoh.Sample) -> None:
+        k = self._index.get(keys.vehicle_id_of(str(sample.key_expr)))
+        if k is not None:   # ours: act on the simulation thread
+            self.inbox.put((self.commands, (k, sample.payload.to_bytes())))
+
+    def _matching(self, query: zenoh.Query, leaf: str):
+        for k, vid in enumerate(self.ids):
+            key = keys.vehicle(self.world, vid, leaf)
+            if zenoh.KeyExpr(key).intersects(query.key_expr):
+                yield k, vid, key
+
+    def _on_params(self, query: zenoh.Query) -> None:
+        name = query.parameters.get("name")
+        for k, vid, key in self._matching(query, "params"):
+            params = self.sim.params[k]
+            if name is not None:
+                body = {name: params[name]} if name in params else \
+                    {"error": f"no parameter {name!r}"}
+            else:
+                body = {n: params[n] for n in params}
+            query.reply(key, json.dumps(body))
+
+    def _on_info(self, query: zenoh.Query) -> None:
+        sim = self.sim
+        for k, vid, key in self._matching(query, "info"):
+            m = sim.models[k]
+            lat, lon, alt = sim.autopilots[k].origin
+            query.reply(key, json.dumps({
+                "id": vid, "world": self.world, "index": k, "n_rotors": m.n_rotors,
+                "mass_kg": m.mass_kg, "physics_dt_us": sim.physics_dt_us,
+                "control_dt_us": sim.control_dt_us, "state_layout_version": codec.VERSION,
+                "state_rate_hz": 1e6 / (self.states.every_steps * sim.physics_dt_us),
+                "origin": {"lat_deg": lat, "lon_deg": lon, "alt_amsl_m": alt},
+                "t_us": sim.t_us, **self.extra_info}))
+
+    def close(self) -> None:
+        for d in self._decl:
+            d.undeclare()
+        for p in self._ack_pubs:
+            p.undeclare()
+        if self.world_view is not None:
+            self.world_view.close()
+        self.states.close()

@@ -1,0 +1,177 @@
+"""The world coordinator (`sitl world`): an embedded Zenoh router, the world clock and the
+membership of workers (from liveliness, so a killed worker is dropped when its session dies).
+
+Lockstep: the clock advances one control period only when every live worker reported that
+step done.  Real time: the clock is paced at speed_factor x wall time and nobody is waited for.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Callable, Sequence
+
+import zenoh
+
+from sitl.links.zenoh import keys
+from sitl.links.zenoh.session import open_session
+from sitl.world import protocol as pr
+
+REPEAT_S = 0.5         # re-send a step request nobody answered (a worker joining right then)
+WAIT_S = 0.05
+
+
+class Coordinator:
+    """Clock and membership of one world; `run()` blocks until `stop()`."""
+
+    def __init__(self, world: str, listen: Sequence[str], *, lockstep: bool = True,
+                 speed_factor: float = 1.0, control_dt_us: int = 4000,
+                 connect: Sequence[str] = (), say: Callable[[str], None] = print) -> None:
+        self.world = keys.check_world_name(world)
+        self.lockstep = lockstep
+        self.speed_factor = speed_factor
+        self.control_dt_us = control_dt_us
+        self.say = say
+        self.t_us = 0
+        self.seq = 0
+        self.steps = 0
+        self.members: dict[str, int] = {}        # worker -> world time it joined
+        self.reached: dict[str, int] = {}        # worker -> last reported t_us
+        self.vehicles: dict[str, tuple[int, int]] = {}   # worker -> (first id, count)
+        self._next_instance = 0
+        self._joins = 0                          # bumped per join: re-send the pending step
+        self._cv = threading.Condition()
+        self._stop = threading.Event()
+        self.session = open_session("router", listen, connect)
+        s, w = self.session, self.world
+        self._step_pub = s.declare_publisher(keys.world(w, pr.STEP), express=True)
+        self._event_pub = s.declare_publisher(keys.world(w, pr.EVENT))
+        self._decl = [
+            s.declare_queryable(keys.world(w, pr.JOIN), self._on_join),
+            s.declare_queryable(keys.world(w, pr.INFO), self._on_info),
+            s.declare_subscriber(pr.done_key(w, "*"), self._on_done),
+            s.liveliness().declare_subscriber(keys.worker_alive(w, "*"), self._on_alive,
+                                              history=True),
+        ]
+
+    # --------------------------------------------------------------------- Zenoh threads
+    def _on_join(self, query: zenoh.Query) -> None:
+        try:
+            count = int(query.parameters.get("count") or 1)
+        except ValueError:
+            count = 0
+        wid = query.parameters.get("worker") or f"w{self._next_instance}"
+        if count < 1:
+            query.reply(query.key_expr, json.dumps({"error": "count must be >= 1"}))
+            return
+        with self._cv:
+            first = self._next_instance
+            self._next_instance += count   # ids are never reused within a world
+            self.vehicles[wid] = (first + 1, count)
+            t_us = self.t_us
+        query.reply(query.key_expr, json.dumps({
+            "worker": wid, "instance": first, "t_us": t_us, "control_dt_us": self.control_dt_us,
+            "mode": "lockstep" if self.lockstep else "real_time"}))
+
+    def _on_info(self, query: zenoh.Query) -> None:
+        with self._cv:
+            body = {"world": self.world, "t_us": self.t_us, "steps": self.steps,
+                    "mode": "lockstep" if self.lockstep else "real_time",
+                    "control_dt_us": self.control_dt_us,
+                    "workers": {w: {"vehicles": list(self.vehicles.get(w, (0, 0))),
+                                    "t_us": self.reached.get(w)} for w in self.members}}
+        query.reply(query.key_expr, json.dumps(body))
+
+    def _on_done(self, sample: zenoh.Sample) -> None:
+        wid = str(sample.key_expr).rsplit("/", 1)[-1]
+        try:
+            t_us = int(json.loads(sample.payload.to_bytes())["t_us"])
+        except (ValueError, KeyError, TypeError):
+            return
+        with self._cv:
+            self.reached[wid] = max(t_us, self.reached.get(wid, -1))
+            self._cv.notify_all()
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        wid = str(sample.key_expr).rsplit("/", 1)[-1]
+        first, n = self.vehicles.get(wid, (0, 0))
+        ids = f"vehicles {first}..{first + n - 1}" if n else "no vehicles"
+        with self._cv:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self.members[wid] = self.t_us
+                self._joins += 1
+                text, severity = f"worker {wid} joined ({ids})", "INFO"
+            else:
+                self.members.pop(wid, None)
+                self.reached.pop(wid, None)
+                text, severity = f"worker {wid} left ({ids}); the world goes on with " \
+                                 f"{len(self.members)} worker(s)", "WARNING"
+            t_us = self.t_us
+            self._cv.notify_all()
+        self.event(text, severity, t_us)
+
+    def event(self, text: str, severity: str = "INFO", t_us: int | None = None) -> None:
+        """Tell the world (and our stdout) something: the STATUSTEXT of the bus."""
+        t = self.t_us if t_us is None else t_us
+        self._event_pub.put(json.dumps({"t_us": t, "severity": severity, "text": text}))
+        self.say(f"sitl world {self.world}: [{t * 1e-6:9.3f} s] {text}")
+
+    # ----------------------------------------------------------------------- the clock
+    def _publish_step(self, target_us: int) -> None:
+        self._step_pub.put(json.dumps({"seq": self.seq, "t_us": target_us}))
+
+    def run(self, duration_s: float | None = None) -> None:
+        """Advance the world clock until stop() (or duration_s of world time)."""
+        end_us = None if duration_s is None else int(round(duration_s * 1e6))
+        wall0, t0 = time.perf_counter(), self.t_us
+        while not self._stop.is_set() and (end_us is None or self.t_us < end_us):
+            target = self.t_us + self.control_dt_us
+            if self.lockstep:
+                if not self._lockstep_step(target):
+                    continue
+            else:
+                wait = wall0 + (target - t0) * 1e-6 / self.speed_factor - time.perf_counter()
+                if wait > 0:
+                    self._stop.wait(wait)
+                self._publish_step(target)
+            with self._cv:
+                self.t_us = target
+                self.seq += 1
+                self.steps += 1
+
+    def _lockstep_step(self, target: int) -> bool:
+        """One lockstep step: True once every live worker is at target (False: no workers)."""
+        with self._cv:
+            if not self.members:
+                self._cv.wait(WAIT_S)
+                return False
+        self._publish_step(target)
+        sent = time.monotonic()
+        with self._cv:
+            joins = self._joins
+            while not self._stop.is_set():
+                if not self.members:
+                    return False
+                if all(self.reached.get(w, -1) >= target for w in self.members):
+                    return True
+                self._cv.wait(WAIT_S)
+                if time.monotonic() - sent > REPEAT_S or joins != self._joins:
+                    joins = self._joins
+                    self._cv.release()
+                    try:
+                        self._publish_step(target)
+                    finally:
+                        self._cv.acquire()
+                    sent = time.monotonic()
+        return False
+
+    def stop(self) -> None:
+        self._stop.set()
+        with self._cv:
+            self._cv.notify_all()
+
+    def close(self) -> None:
+        for d in self._decl:
+            d.undeclare()
+        self.session.close()

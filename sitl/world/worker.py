@@ -1,0 +1,118 @@
+"""A `sitl run` process as a worker of a world: it joins (gets its vehicle ids and the world
+clock), then steps its Simulation when the coordinator says so and reports when done."""
+
+from __future__ import annotations
+
+import json
+import uuid
+from dataclasses import dataclass
+
+import zenoh
+
+from sitl.links.zenoh import keys
+from sitl.sim.clock_control import ClockControl
+from sitl.sim.simulation import Simulation
+from sitl.world import protocol as pr
+
+JOIN_TIMEOUT_S = 5.0
+
+
+@dataclass(frozen=True)
+class Joined:
+    worker: str
+    instance: int          # first vehicle's instance (vehicle id = instance + 1)
+    t_us: int
+    control_dt_us: int
+    mode: str
+
+
+def join(session: zenoh.Session, world: str, count: int,
+         timeout_s: float = JOIN_TIMEOUT_S) -> Joined:
+    """Ask the coordinator for count vehicle ids; ValueError when no coordinator answers."""
+    wid = uuid.uuid4().hex[:12]
+    for reply in session.get(f"{keys.world(world, pr.JOIN)}?count={count};worker={wid}",
+                             timeout=timeout_s):
+        if reply.ok is not None:
+            body = json.loads(reply.ok.payload.to_string())
+            if "error" in body:
+                raise ValueError(f"world {world!r} refused to join: {body['error']}")
+            return Joined(body["worker"], body["instance"], body["t_us"],
+                          body["control_dt_us"], body["mode"])
+    raise ValueError(f"no coordinator of world {world!r} answered within {timeout_s:g} s "
+                     "(is `sitl world` running, and --connect its --listen endpoint?)")
+
+
+class WorkerClock:
+    """Lockstep on the world clock: the coordinator's step requests drive our ClockControl;
+    the tick hook reports each reached step.  Handles the start time on the simulation thread
+    (a joining worker starts at the world time of its first step)."""
+
+    def __init__(self, session: zenoh.Session, world: str, joined: Joined,
+                 clock: ClockControl, sim: Simulation, inbox) -> None:
+        if sim.control_dt_us != joined.control_dt_us:
+            raise ValueError(f"world control period is {joined.control_dt_us} us, this "
+                             f"vehicle's is {sim.control_dt_us} us (set [run] control_rate)")
+        self.world, self.worker = world, joined.worker
+        self.clock, self.sim, self.inbox = clock, sim, inbox
+        self.control_dt_us = joined.control_dt_us
+        self._started = False
+        self._base = (0, 0)          # (world t_us, physics steps) when we started
+        self._target_us = -1
+        self._reported_us = -1
+        self._seq = -1
+        self._done = session.declare_publisher(pr.done_key(world, joined.worker),
+                                               express=True)
+        self._sub = session.declare_subscriber(keys.world(world, pr.STEP), self._on_step)
+        # declared last: once the coordinator sees us, we already hear its steps
+        self._token = session.liveliness().declare_token(keys.worker_alive(world,
+                                                                           joined.worker))
+
+    # --------------------------------------------------------------------- Zenoh thread
+    def _on_step(self, sample: zenoh.Sample) -> None:
+        try:
+            body = json.loads(sample.payload.to_bytes())
+            seq, t_us = int(body["seq"]), int(body["t_us"])
+        except (ValueError, KeyError, TypeError):
+            return
+        if not self._started:   # the start time is set on the simulation thread
+            self.inbox.put((self, (seq, t_us)))
+            return
+        self._seq = max(self._seq, seq)
+        if t_us <= self._reported_us:   # a repeated request for a step we finished
+            self._report(self._reported_us)
+        elif t_us > self._target_us:
+            self._target_us = t_us
+            self.clock.allow_steps(self._steps_at(t_us))   # wakes the simulation thread
+
+    # ---------------------------------------------------------------- simulation thread
+    def handle(self, msg: tuple[int, int], sim: Simulation) -> None:
+        """The first step request: join at the world time that step starts from."""
+        seq, t_us = msg
+        if not self._started:
+            sim.t_us = max(0, t_us - self.control_dt_us)
+            self.clock.start(sim.t_us, sim.physics_steps)
+            self._base = (sim.t_us, sim.physics_steps)
+            self._started = True
+        self._seq = max(self._seq, seq)
+        if t_us > self._target_us:
+            self._target_us = t_us
+            self.clock.allow_steps(self._steps_at(t_us))
+
+    def _steps_at(self, t_us: int) -> int:
+        """The physics-step count at which this process reaches world time t_us."""
+        t0, steps0 = self._base
+        return steps0 + -(-(t_us - t0) // self.sim.physics_dt_us)
+
+    def on_tick(self, sim: Simulation) -> None:
+        """Tick hook (after the state publisher): report the step we were asked for."""
+        if sim.t_us >= self._target_us > self._reported_us:
+            self._report(sim.t_us)
+
+    def _report(self, t_us: int) -> None:
+        self._reported_us = t_us
+        self._done.put(json.dumps({"seq": self._seq, "t_us": t_us}))
+
+    def close(self) -> None:
+        self._token.undeclare()
+        self._sub.undeclare()
+        self._done.undeclare()

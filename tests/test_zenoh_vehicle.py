@@ -1,0 +1,96 @@
+"""One `sitl run --zenoh` process and real Zenoh sessions in this (another) process: state
+at 50 Hz on sim time equal to the ground-truth log, status, queries, commands and refusals."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import common as M  # noqa: E402
+
+from live_vehicle import live_vehicle  # noqa: E402
+from zenoh_helpers import Watcher, free_tcp_port  # noqa: E402
+
+NAN = math.nan
+PERIOD_US = 20_000     # 50 Hz
+
+
+def test_state_at_50hz_without_gaps_equals_the_truth_log(tmp_path):
+    port = free_tcp_port()
+    truth = tmp_path / "truth.csv"
+    ep = f"tcp/127.0.0.1:{port}"
+    with live_vehicle("--zenoh", ep, "--duration", "12", "--truth-log", str(truth),
+                      "--truth-rate", "50", speed_factor=6.0) as v:
+        w = Watcher(ep, "default")
+        try:
+            w.wait(lambda: (w.latest(1) or None) and w.latest(1).t_us >= 11_500_000, 60,
+                   "11.5 s of sim time")
+            v.proc.wait(timeout=30)
+        finally:
+            w.close()
+    got = {s.t_us: s for s in w.states[1]}
+    first = min(got)
+    window = [t for t in sorted(got) if first <= t < first + 10_000_000]
+    assert len(window) == 500                      # 50 Hz over 10 s of sim time
+    assert all(b - a == PERIOD_US for a, b in zip(window, window[1:]))   # no gaps
+    assert all(t % PERIOD_US == 0 for t in window)
+    seqs = [got[t].seq for t in window]
+    assert seqs == list(range(seqs[0], seqs[0] + 500))
+    rows = {int(r["t_us"]): r for r in csv.DictReader(open(truth)) if r["sysid"] == "1"}
+    for t in window[::7]:
+        s, r = got[t], rows[t]
+        assert s.pos_ned_m == (float(r["n_m"]), float(r["e_m"]), float(r["d_m"]))
+        assert s.vel_ned_mps == (float(r["vn_mps"]), float(r["ve_mps"]), float(r["vd_mps"]))
+        assert s.q_wxyz == tuple(float(r[k]) for k in ("qw", "qx", "qy", "qz"))
+        assert s.omega_frd_radps == tuple(float(r[k]) for k in ("p_radps", "q_radps",
+                                                                 "r_radps"))
+        assert s.rotor_speeds_radps == tuple(float(r[f"rotor{k}_radps"]) for k in range(1, 5))
+
+
+def _statustexts(c, seconds: float) -> list[str]:
+    import time
+
+    out, deadline = [], time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        m = c.recv_match(type="STATUSTEXT", blocking=True, timeout=0.2)
+        if m is not None:
+            out.append(m.text)
+    return out
+
+
+def test_zenoh_commands_fly_and_refusals_match_mavlink():
+    port = free_tcp_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    with live_vehicle("--zenoh", ep, "--world", "cmdtest", speed_factor=4.0) as v:
+        w = Watcher(ep, "cmdtest")
+        try:
+            w.wait(lambda: w.latest(1), 20, "a first state")
+            info = w.get_json("sitl/cmdtest/vehicle/1/info")
+            assert info and info[0]["id"] == 1 and info[0]["state_layout_version"] == 1
+            assert w.get_json("sitl/cmdtest/vehicle/1/params?name=MIS_TAKEOFF_ALT") == \
+                [{"MIS_TAKEOFF_ALT": 2.5}]
+            # the same refusal over MAVLink (STATUSTEXT) and over Zenoh (ack reason)
+            c = mavutil.mavlink_connection(v.pymavlink_address, source_system=255)
+            c.wait_heartbeat(timeout=10)
+            c.mav.command_long_send(1, 1, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, NAN, NAN, NAN,
+                                    NAN)
+            texts = [t for t in _statustexts(c, 1.5) if "denied" in t]
+            c.close()
+            ack = w.command(1, {"cmd": "takeoff", "altitude": 5})
+            assert not ack["accepted"] and ack["result"] == "temporarily rejected"
+            assert texts and ack["reason"] == texts[0] == "Takeoff denied: not armed"
+            bad = w.command(1, {"cmd": "fly-to-the-moon"})
+            assert not bad["accepted"] and "unknown command" in bad["reason"]
+            assert w.command(1, {"cmd": "mode", "mode": "nonsense"})["accepted"] is False
+            # arm + takeoff over Zenoh fly it
+            assert w.command(1, {"cmd": "arm"})["accepted"]
+            assert w.command(1, {"cmd": "takeoff", "altitude": 5})["accepted"]
+            w.wait(lambda: w.latest(1).pos_ned_m[2] < -4.5, 60, "5 m altitude")
+            assert any(s["armed"] and s["mode"] == "AUTO.TAKEOFF" for s in w.status)
+            assert w.command(1, {"cmd": "land"})["accepted"]
+            w.wait(lambda: any(s["mode"] == "AUTO.LAND" for s in w.status), 10, "land mode")
+        finally:
+            w.close()
