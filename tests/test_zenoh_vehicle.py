@@ -94,3 +94,26 @@ def test_zenoh_commands_fly_and_refusals_match_mavlink():
             w.wait(lambda: any(s["mode"] == "AUTO.LAND" for s in w.status), 10, "land mode")
         finally:
             w.close()
+
+
+def test_monitor_prints_every_vehicle_and_records(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    from live_vehicle import ROOT
+
+    port = free_tcp_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    rec = tmp_path / "world.jsonl"
+    with live_vehicle("--zenoh", ep, count=3, speed_factor=4.0):
+        out = subprocess.run([sys.executable, str(ROOT / "gcs_scripts" / "zenoh_monitor.py"),
+                              "--connect", ep, "--once", "--period", "1.0", "--record",
+                              str(rec)], capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    rows = [line.split() for line in out.stdout.splitlines()[1:]]
+    assert [r[0] for r in rows] == ["1", "2", "3"]
+    assert all(r[5] == "AUTO.LOITER" and r[7] == "100" for r in rows)
+    assert float(rows[1][3]) == 3.0          # vehicle 2 spawned 3 m east
+    kinds = {json.loads(line)["kind"] for line in rec.read_text().splitlines()}
+    assert {"state", "status"} <= kinds

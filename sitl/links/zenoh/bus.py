@@ -60,6 +60,7 @@ class VehicleBus:
             session.declare_subscriber(keys.vehicle(world, "*", "cmd"), self._on_cmd),
             session.declare_queryable(keys.vehicle(world, "*", "params"), self._on_params),
             session.declare_queryable(keys.vehicle(world, "*", "info"), self._on_info),
+            session.declare_queryable(keys.vehicle(world, "*", "status"), self._on_status),
         ]
         self.world_view = WorldView(session, world) if see_world else None
 
@@ -101,6 +102,13 @@ class VehicleBus:
             else:
                 body = {n: params[n] for n in params}
             query.reply(key, json.dumps(body))
+
+    def _on_status(self, query: zenoh.Query) -> None:
+        """The latest status (published only on change, so late joiners ask)."""
+        for k, _vid, key in self._matching(query, "status"):
+            body = self.states.last_status[k]
+            if body is not None:
+                query.reply(key, body)
 
     def _on_info(self, query: zenoh.Query) -> None:
         sim = self.sim

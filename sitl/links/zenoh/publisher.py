@@ -53,6 +53,7 @@ class StatePublisher:
             rec["vid"] = [self.ids[k] for k in idx]
             self._groups.append((idx, rec))
         self._status: list[tuple | None] = [None] * len(self.ids)
+        self.last_status: list[str | None] = [None] * len(self.ids)   # for `get .../status`
 
     def on_step(self, sim: Simulation) -> None:
         """Hook: publish when sim time is a multiple of the state period (world time, so
@@ -90,9 +91,10 @@ class StatePublisher:
             st = (ap.armed, ap.mode, ap.landed_state, remaining[k])
             if force or st != self._status[k]:
                 self._status[k] = st
-                self._status_pubs[k].put(json.dumps({
+                body = self.last_status[k] = json.dumps({
                     "id": self.ids[k], "t_us": sim.t_us, "armed": st[0], "mode": st[1].value,
-                    "landed": st[2].name, "battery_remaining_pct": st[3]}))
+                    "landed": st[2].name, "battery_remaining_pct": st[3]})
+                self._status_pubs[k].put(body)
 
     def close(self) -> None:
         for tok in self._tokens:
