@@ -8,6 +8,7 @@ from collections.abc import Sequence
 
 from sitl import __version__
 from sitl.config.errors import ConfigError
+from sitl.links.zenoh import cli as zenoh_cli
 
 
 class _Parser(argparse.ArgumentParser):
@@ -91,6 +92,8 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--signing-key-file", metavar="FILE",
                      help="MAVLink 2 signing: 32 raw bytes or 64 hex characters; sign all "
                           "telemetry, act only on validly signed commands/setpoints/sets")
+    zenoh_cli.add_run_arguments(run, _positive_float)
+    zenoh_cli.add_world_parser(sub, _positive_float)
     return parser
 
 
@@ -224,7 +227,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 def _boot_instances(args: argparse.Namespace) -> list[int]:
     """The instances `sitl run` will fly, guessed cheaply (stdlib only) for the boot beacon;
     [] when unsure (the real loader then reports any problem)."""
-    if args.instance < 0:
+    if args.instance < 0 or args.connect:   # a world worker learns its instances later
         return []
     if args.config:
         import tomllib
@@ -299,6 +302,13 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser, beacon) -> i
         except SigningKeyError as exc:
             print(f"sitl: error: {exc}", file=sys.stderr)
             return 2
+    zen = None
+    if zenoh_cli.wanted(args):
+        try:
+            zen = zenoh_cli.ZenohRun(args)   # a world worker gets its instances and clock here
+        except ValueError as exc:
+            print(f"sitl: error: {exc}", file=sys.stderr)
+            return 2
     options = RunOptions(
         instance=args.instance, count=args.count, speed_factor=args.speed_factor,
         free_run=args.free_run, lockstep=args.lockstep, home=args.home, extra_links=links,
@@ -316,6 +326,13 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser, beacon) -> i
               "see --instance, --api-port-base, --gcs-local-base)", file=sys.stderr)
         return 2
     closers = []
+    if zen is not None:
+        try:
+            lines += zen.attach(runtime, args.zenoh_rate)
+        except ValueError as exc:
+            print(f"sitl: error: {exc}", file=sys.stderr)
+            return 2
+        closers.append(zen.close)
     if args.control_port is not None:
         from sitl.links.control import ControlServer
 
@@ -395,7 +412,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = _build_parser()
     args = parser.parse_args(argv)
     commands = {"simulate": _cmd_simulate, "run": lambda a: _cmd_run(a, parser),
-                "plot": _cmd_plot, "params": _cmd_params, "check-config": _cmd_check_config}
+                "plot": _cmd_plot, "params": _cmd_params, "check-config": _cmd_check_config,
+                "world": zenoh_cli.cmd_world}
     try:
         return commands[args.command](args)
     except ConfigError as exc:
