@@ -318,6 +318,7 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser, beacon) -> i
                         args.gcs_local_base, args.bind))
     try:
         runtime, lines = build_runtime(options, scenario, beacon)
+        beacon.close()   # release sockets the links did not take over
     except (EndpointError, ValueError) as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)
         return 2
