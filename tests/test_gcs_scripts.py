@@ -23,9 +23,15 @@ SCRIPTS = {
 }
 
 
+# scripts that need more than one MAVLink vehicle, run by their own tests
+COVERED_ELSEWHERE = {"zenoh_monitor.py": "test_zenoh_vehicle.py"}
+
+
 def test_every_script_is_covered():
     shipped = {p.name for p in (ROOT / "gcs_scripts").glob("*.py") if not p.name.startswith("_")}
-    assert shipped == set(SCRIPTS)
+    assert shipped == set(SCRIPTS) | set(COVERED_ELSEWHERE)
+    for script, test_file in COVERED_ELSEWHERE.items():
+        assert script in (ROOT / "tests" / test_file).read_text()
 
 
 @pytest.mark.parametrize("script", sorted(SCRIPTS))
