@@ -29,9 +29,10 @@ class Battery:
 
     @property
     def remaining(self) -> np.ndarray:
-        """State of charge, 0..1 (an injected failure caps it)."""
-        soc = np.clip(1.0 - self.consumed_mah / self.capacity_mah, 0.0, 1.0)
-        return np.fmin(soc, self.soc_fault)
+        """State of charge, 0..1 (an injected failure caps it); a new array."""
+        out = np.empty_like(self.consumed_mah)
+        _remaining(self.consumed_mah, self.capacity_mah, self.soc_fault, out)
+        return out
 
     def remaining_of(self, i: int) -> float:
         """Vehicle i's state of charge, 0..1 (with an injected failure's cap), for one vehicle
@@ -46,6 +47,14 @@ class Battery:
         _discharge(dt_s, rotor_speed_radps, cm, armed, self.cells, self.capacity_mah,
                    self.resistance_ohm, self.consumed_mah, self.current_a, self.voltage_v,
                    self.soc_fault)
+
+
+@njit(cache=True)
+def _remaining(consumed, capacity, soc_fault, out):
+    # compiled: np.clip/np.fmin on a handful of vehicles cost ~5 us per telemetry tick
+    for i in range(consumed.shape[0]):
+        soc = min(1.0, max(0.0, 1.0 - consumed[i] / capacity[i]))
+        out[i] = soc_fault[i] if soc_fault[i] < soc else soc   # NaN (healthy) compares False
 
 
 @njit(cache=True)
