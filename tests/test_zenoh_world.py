@@ -163,3 +163,32 @@ def test_three_workers_in_three_network_namespaces():
         for k, ns in enumerate(created):
             subprocess.run(["ip", "link", "del", f"vh{tag}{k}"], capture_output=True)
             subprocess.run(["ip", "netns", "del", ns], capture_output=True)
+
+
+def test_real_time_world_paces_the_world_clock():
+    """`sitl world --speed-factor X`: the coordinator paces world time against the wall clock
+    (no lockstep waiting); two workers still publish the same sim times."""
+    ep = f"tcp/127.0.0.1:{free_tcp_port()}"
+    world = f"rt{os.getpid()}x{free_tcp_port()}"
+    blocks = free_udp_port_blocks(4, 20)
+    with ExitStack() as stack:
+        coord = stack.enter_context(_stopping(_popen(
+            ["world", "--name", world, "--listen", ep, "--speed-factor", "5"])))
+        assert "real time x5" in "".join(_read_until(coord, "ready"))
+        w = Watcher(ep, world, mode="client")
+        stack.callback(w.close)
+        for _ in range(2):
+            _worker(stack, world, ep, blocks, count=2)
+        ids = [1, 2, 3, 4]
+        w.wait(lambda: _min_t(w, ids) >= 0, 120, "4 vehicles")
+        time.sleep(0.5)
+        samples = []
+        for _ in range(2):   # world time over wall time, as the subscriber sees it
+            t0, w0 = _min_t(w, ids), time.monotonic()
+            time.sleep(2.0)
+            samples.append((_min_t(w, ids) - t0) * 1e-6 / (time.monotonic() - w0))
+            if 4.5 <= samples[-1] <= 5.5:
+                break
+        assert 4.5 <= samples[-1] <= 5.5, samples
+        t_end = _min_t(w, ids)
+        _in_lock(w, ids, t_end - 1_000_000, t_end)
