@@ -90,6 +90,17 @@ def test_zenoh_commands_fly_and_refusals_match_mavlink():
             assert w.command(1, {"cmd": "takeoff", "altitude": 5})["accepted"]
             w.wait(lambda: w.latest(1).pos_ned_m[2] < -4.5, 60, "5 m altitude")
             assert any(s["armed"] and s["mode"] == "AUTO.TAKEOFF" for s in w.status)
+            # hostile input on the Zenoh path: refused with a reason, the flight goes on
+            key = "sitl/cmdtest/vehicle/1/cmd"
+            for junk in (b"\xff\x00garbage", b"[1, 2", b"null", b'{"cmd": 7}'):
+                w.session.put(key, junk)
+            nan_alt = w.command(1, {"cmd": "takeoff", "altitude": NAN})   # JSON NaN token
+            assert not nan_alt["accepted"] and "finite" in nan_alt["reason"]
+            bad_sp = w.command(1, {"cmd": "setpoint", "pos": [0, 0, math.inf]})
+            assert not bad_sp["accepted"] and "finite" in bad_sp["reason"]
+            held = w.latest(1)
+            w.wait(lambda: w.latest(1).t_us > held.t_us + 2_000_000, 30, "2 s more of flight")
+            assert abs(w.latest(1).pos_ned_m[2] + 5.0) < 0.2   # at its takeoff altitude
             assert w.command(1, {"cmd": "land"})["accepted"]
             w.wait(lambda: any(s["mode"] == "AUTO.LAND" for s in w.status), 10, "land mode")
         finally:

@@ -20,6 +20,7 @@ import numpy as np
 from sitl.autopilot import commands as c
 from sitl.autopilot.modes import CommandResult, FlightMode, Notice, Refusal, Severity
 from sitl.autopilot.setpoint import SetpointKind, setpoint_row
+from sitl.links.mavlink.guard import clamp_setpoint
 from sitl.links.mavlink.offboard import OffboardWatch
 from sitl.sim.simulation import Simulation
 
@@ -36,8 +37,8 @@ def _number(body: dict, key: str) -> float | None:
     v = body.get(key)
     if v is None:
         return None
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise BadCommand(f"Command denied: {key} must be a number")
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise BadCommand(f"Command denied: {key} must be a finite number")
     return float(v)
 
 
@@ -92,6 +93,7 @@ class CommandHandler:
         self._ack = ack
         self.offboard = [OffboardWatch() for _ in range(n_vehicles)]
         self.stats = {"rx": 0, "rx_bad": 0}
+        self._clamp_told: set[str] = set()
 
     def handle(self, msg: tuple[int, bytes], sim: Simulation) -> None:
         k, payload = msg
@@ -111,6 +113,12 @@ class CommandHandler:
             res = CommandResult.refuse(Refusal.DENIED, str(exc))
         else:
             if isinstance(cmd, np.ndarray):
+                for what in clamp_setpoint(cmd, ap.params):   # the vehicle's limits, as MAVLink
+                    self.stats["sp_clamped"] = self.stats.get("sp_clamped", 0) + 1
+                    if what not in self._clamp_told:
+                        self._clamp_told.add(what)
+                        ap.events.append(Notice(Severity.WARNING,
+                                                f"Offboard setpoint clamped: {what}"))
                 self.offboard[k].seen()
                 ap.offboard_setpoint(cmd)
                 alive, start_ok = self.offboard[k].state(ap.params["COM_OF_LOSS_T"])
