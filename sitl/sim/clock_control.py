@@ -16,6 +16,7 @@ from sitl.sim.clock import ClockKind, Pacer
 
 UNLIMITED = -1
 IDLE_WAIT_S = 0.01   # how long the simulation thread sleeps when it may not advance
+PARK_TIMEOUT_S = 1.0  # pause() waits at most this long for the simulation thread to stop
 
 
 class ClockControl:
@@ -28,6 +29,7 @@ class ClockControl:
         self._kind = kind
         self._pacer = Pacer(ClockKind.REAL_TIME, speed_factor)
         self._paused = False
+        self._parked = False                 # the simulation thread is waiting (not stepping)
         self._t_us = t_us
         self._steps = physics_steps
         self._target_steps = physics_steps   # lockstep: run until this many physics steps
@@ -46,12 +48,16 @@ class ClockControl:
     def allowance(self) -> int:
         """Physics steps the simulation may take now: UNLIMITED, 0 (wait) or a count."""
         with self._cv:
-            return self._allowance()
+            n = self._allowance()
+            self._parked = n == 0 and self._parked
+            return n
 
     def idle(self) -> None:
         """Called by the simulation thread when it may not advance: wait a little for work."""
         with self._cv:
             if self._allowance() == 0:
+                self._parked = True   # between chunks: sim time stands still now
+                self._cv.notify_all()
                 self._cv.wait(IDLE_WAIT_S)
 
     def _allowance(self) -> int:
@@ -83,9 +89,13 @@ class ClockControl:
             self._seg_wall = None
 
     def pause(self) -> None:
+        """Stop sim time; returns once the simulation thread has finished the chunk it was
+        stepping (so the status that follows is the time it stands still at)."""
         with self._cv:
             if not self._paused:
                 self._paused = True
+                self._parked = False
+                self._cv.wait_for(lambda: self._parked, PARK_TIMEOUT_S)
                 self._end_segment()
 
     def resume(self) -> None:
