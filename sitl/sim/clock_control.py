@@ -145,10 +145,19 @@ class ClockControl:
             return self._target_steps
 
     def run_until(self, t_us: int) -> int:
-        """Lockstep: allow physics steps until sim time reaches t_us; returns the step count."""
+        """Lockstep: allow physics steps until sim time reaches t_us; returns the step count.
+        The target is absolute and set under one lock, so steps in flight cannot make it
+        overshoot."""
         with self._cv:
-            n = max(0, -(-(t_us - self._t_us) // self.physics_dt_us))
-        return self.step(n)
+            if self._kind is not ClockKind.LOCKSTEP:
+                raise ValueError("run_until needs lockstep mode (sitl run --lockstep, or the "
+                                 "request {\"op\": \"mode\", \"mode\": \"lockstep\"})")
+            if self._paused:
+                raise ValueError("the clock is paused; resume it first")
+            target = self._steps + max(0, -(-(t_us - self._t_us) // self.physics_dt_us))
+            self._target_steps = max(self._target_steps, target)
+            self._cv.notify_all()
+            return self._target_steps
 
     def wait_steps(self, physics_steps: int, timeout_s: float) -> bool:
         """Block until the simulation has done physics_steps steps (False on timeout)."""
