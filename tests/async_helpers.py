@@ -19,3 +19,15 @@ async def poll(predicate, timeout_s: float, period_s: float = 0.1):
 async def negate(coro_fn):
     """not await coro_fn() (for poll(lambda: negate(tel.armed), ...))."""
     return not await coro_fn()
+
+
+async def connect_autopilot(address: str, timeout_s: float = 10.0):
+    """(mavsdk, system): a ground-station MAVSDK on address and the first autopilot it sees.
+    Keep `mavsdk` referenced while using `system` (its __del__ frees the C handles)."""
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+
+    mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    await mavsdk.add_any_connection(address)
+    system = await mavsdk.first_autopilot(timeout_s=timeout_s)
+    assert system is not None, f"no autopilot on {address}"
+    return mavsdk, system

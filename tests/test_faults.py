@@ -24,6 +24,7 @@ from sitl.config import ConfigError, load_scenario  # noqa: E402
 from sitl.physics.wind import WindModel  # noqa: E402
 from sitl.config.schema import WindConfig  # noqa: E402
 
+from async_helpers import connect_autopilot  # noqa: E402
 from live_vehicle import ROOT, live_vehicle  # noqa: E402
 
 M = mavutil.mavlink
@@ -117,7 +118,6 @@ def test_inject_failure_pymavlink_gated_by_sys_failure_en(tmp_path):
 
 
 async def _mavsdk_failure(address: str) -> None:
-    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.failure import FailureAsync, FailureError
     from mavsdk.asyncio.plugins.param import ParamAsync
     from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
@@ -125,11 +125,7 @@ async def _mavsdk_failure(address: str) -> None:
     from mavsdk.plugins.failure import FailureType as MType
     from mavsdk.plugins.failure import FailureUnit as MUnit
 
-    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-    mavsdk = Mavsdk(cfg)
-    await mavsdk.add_any_connection(address)
-    system = await mavsdk.first_autopilot(timeout_s=10.0)
-    assert system is not None
+    mavsdk, system = await connect_autopilot(address)
     fail, par, tel = FailureAsync(system), ParamAsync(system), TelemetryAsync(system)
     # MAVSDK reads SYS_FAILURE_EN itself: DISABLED if it has read the 0 already (it then does
     # not send), else it sends and the vehicle answers DENIED
@@ -149,7 +145,7 @@ async def _mavsdk_failure(address: str) -> None:
     with pytest.raises(FailureError) as exc:   # the vehicle's own answer: UNSUPPORTED
         await asyncio.wait_for(fail.inject(MUnit.SENSOR_AIRSPEED, MType.OFF, 0), 10.0)
     assert exc.value.result == FailureResult.UNSUPPORTED
-    del fail, par, tel, system, mavsdk, cfg
+    del fail, par, tel, system, mavsdk
 
 
 def test_inject_failure_mavsdk_failure_plugin(tmp_path):

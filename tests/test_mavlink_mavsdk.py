@@ -5,13 +5,12 @@ from __future__ import annotations
 import asyncio
 import math
 
-from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
 from mavsdk.logging import log_subscribe
 
-from async_helpers import negate, poll
+from async_helpers import connect_autopilot, negate, poll
 from live_vehicle import live_vehicle
 
 log_subscribe(lambda level, msg, file, line: True)
@@ -21,11 +20,7 @@ M_PER_DEG = 6371000.0 * math.pi / 180.0
 
 
 async def _fly(address: str) -> None:
-    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-    mavsdk = Mavsdk(cfg)
-    await mavsdk.add_any_connection(address)
-    system = await mavsdk.first_autopilot(timeout_s=10.0)
-    assert system is not None
+    mavsdk, system = await connect_autopilot(address)
     tel, act, par = TelemetryAsync(system), ActionAsync(system), ParamAsync(system)
     loop = asyncio.get_running_loop()
     t0 = loop.time()
@@ -70,7 +65,7 @@ async def _fly(address: str) -> None:
     pv = (await tel.position_velocity_ned()).position
     assert math.hypot(pv.north_m, pv.east_m) < 2.0
     assert abs(pv.down_m) < 0.1
-    del mavsdk, cfg
+    del mavsdk
 
 
 
