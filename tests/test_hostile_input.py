@@ -10,6 +10,8 @@ final pymavlink request, never print a traceback, and report what it dropped in 
 
 from __future__ import annotations
 
+import pytest
+
 import csv
 import math
 import os
@@ -26,6 +28,10 @@ from live_vehicle import live_vehicle  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mavlink_fuzz import Framer, fuzz_frames, hostile_command, hostile_setpoint  # noqa: E402
+
+# CPU-heavy or timing-sensitive: one xdist worker runs this group in turn (make test uses
+# --dist loadgroup), so a 20x clock is never starved by a 12-vehicle world next door
+pytestmark = pytest.mark.xdist_group("heavy")
 
 M = mavutil.mavlink
 NAN = float("nan")

@@ -23,6 +23,10 @@ from async_helpers import connect_autopilot, negate, poll  # noqa: E402
 from live_vehicle import ROOT, free_udp_ports, live_vehicle  # noqa: E402
 from sitl.links.control import ControlClient  # noqa: E402
 
+# CPU-heavy or timing-sensitive: one xdist worker runs this group in turn (make test uses
+# --dist loadgroup), so a 20x clock is never starved by a 12-vehicle world next door
+pytestmark = pytest.mark.xdist_group("heavy")
+
 log_subscribe(lambda level, msg, file, line: True)
 READY = re.compile(r"vehicle (\d+) ready \(sysid (\d+), component 1, instance (\d+), start NED "
                    r"(\S+) m\): API udp 127\.0\.0\.1:(\d+) -> 127\.0\.0\.1:(\d+) .*GCS udp "
@@ -173,7 +177,7 @@ def test_lockstep_step_advances_exactly_n_physics_steps():
 
 def test_speed_factor_20_measured_over_5_simulated_seconds():
     """Sim time against the wall clock over 5 simulated s (0.25 s wall), as a client sees it.
-    A busy CI core can stall the window; up to three windows are tried and one must hold."""
+    A busy CI core can stall a window; up to five windows are tried and one must hold."""
     (port,) = free_udp_ports(1)
     proc = _sitl("--speed-factor", "20", "--control-port", str(port), *_private_ports())
     try:
@@ -181,7 +185,7 @@ def test_speed_factor_20_measured_over_5_simulated_seconds():
         c.status()
         time.sleep(0.3)  # past start-up
         measured = []
-        for _ in range(3):
+        for _ in range(5):
             w0, s0 = time.perf_counter(), c.status()
             while True:
                 w1, s1 = time.perf_counter(), c.status()

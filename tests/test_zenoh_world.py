@@ -17,6 +17,10 @@ from live_vehicle import ROOT
 from sitl.testing.vehicle import free_udp_port_blocks
 from zenoh_helpers import Watcher, free_tcp_port
 
+# CPU-heavy or timing-sensitive: one xdist worker runs this group in turn (make test uses
+# --dist loadgroup), so a 20x clock is never starved by a 12-vehicle world next door
+pytestmark = pytest.mark.xdist_group("heavy")
+
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 PERIOD_US = 20_000
 
