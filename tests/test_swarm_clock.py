@@ -196,8 +196,8 @@ def test_speed_factor_20_measured_over_5_simulated_seconds():
             if 19.0 <= measured[-1] <= 21.0:
                 break
         assert 19.0 <= measured[-1] <= 21.0, measured
-        # the clock's own figure is cumulative since the run began (start-up transients and
-        # any stall of a busy CI core included, which the sleep-debt pacer then makes up)
+        # the clock's own figure is cumulative since the run began (a stall of a busy CI core
+        # included, which the sleep-debt pacer then makes up)
         assert 17.0 <= s1["achieved_speed_factor"] <= 21.0, s1
         c.close()
     finally:

@@ -135,6 +135,15 @@ def build_fleet(members: list[FleetMember], settings: RunSettings,
                       origin_ne_m=[m.origin_ne_m for m in members])
 
 
+def warm_up_kernels(vehicle: VehicleConfig, settings: RunSettings) -> None:
+    """Compile (or load from numba's cache) every kernel one control period uses, on a
+    throwaway one-vehicle simulation, so the real one's first tick does not stall: with a cold
+    cache (the first run after installing) that is seconds."""
+    sim = build_fleet([FleetMember(0, vehicle, InitialState())], settings)
+    sim.step(sim.control_div)
+    sim.snapshot(0)
+
+
 def build_simulation(scenario: Scenario, integrator: Integrator | None = None) -> Simulation:
     """One vehicle flying the scenario's vehicle from its initial state (`sitl simulate`)."""
     members = fleet_members(scenario, 1)

@@ -19,6 +19,7 @@ from sitl.links.tlog import TlogWriter
 from sitl.output.logfile import LogAlarm
 from sitl.sim.build import (
     MAX_MAVLINK_SYSID, RunSettings, build_fleet, default_vehicle, fleet_members,
+    warm_up_kernels,
 )
 from sitl.sim.clock import ClockKind
 from sitl.sim.clock_control import ClockControl
@@ -91,6 +92,7 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
                          f"{MAX_MAVLINK_SYSID} vehicles per MAVLink world (more: sitl.api)")
     _check_ports(options, max(m.instance for m in members))
     settings = RunSettings.of(scenario, home=options.home, ground=True)
+    warm_up_kernels(members[0].vehicle, settings)   # before "ready": no stall at the first tick
     sim = build_fleet(members, settings, scenario.config.params if scenario else None)
     wall_epoch_us = int(time.time() * 1e6)
     inbox: SimpleQueue = SimpleQueue()
