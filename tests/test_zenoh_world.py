@@ -171,7 +171,7 @@ def test_three_workers_in_three_network_namespaces():
 
 def test_real_time_world_paces_the_world_clock():
     """`sitl world --speed-factor X`: the coordinator paces world time against the wall clock
-    (no lockstep waiting); two workers still publish the same sim times."""
+    (no lockstep waiting); both workers keep up with it."""
     ep = f"tcp/127.0.0.1:{free_tcp_port()}"
     world = f"rt{os.getpid()}x{free_tcp_port()}"
     blocks = free_udp_port_blocks(4, 20)
@@ -194,5 +194,6 @@ def test_real_time_world_paces_the_world_clock():
             if 4.5 <= samples[-1] <= 5.5:
                 break
         assert 4.5 <= samples[-1] <= 5.5, samples
-        t_end = _min_t(w, ids)
-        _in_lock(w, ids, t_end - 1_000_000, t_end)
+        # both workers follow the paced clock (no lockstep: a late state may be skipped)
+        latest = [w.latest(v).t_us for v in ids]
+        assert max(latest) - min(latest) <= 500_000, latest
