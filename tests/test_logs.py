@@ -106,6 +106,20 @@ def _statustext(c, words: str, seconds: float) -> str | None:
     return None
 
 
+def _statustexts(c, starts: tuple[str, ...], seconds: float) -> list[str]:
+    """The first STATUSTEXT beginning with each of starts, in whatever order they come (one
+    reader for all: recv_match drops what it does not match)."""
+    found: dict[str, str] = {}
+    end = time.monotonic() + seconds
+    while time.monotonic() < end and len(found) < len(starts):
+        c.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        m = c.recv_match(type="STATUSTEXT", blocking=True, timeout=0.3)
+        for start in starts:
+            if m is not None and m.text.startswith(start) and start not in found:
+                found[start] = m.text
+    return list(found.values())
+
+
 def _still_flying(c) -> None:
     """The vehicle answers a command and keeps streaming."""
     _request_version(c)
@@ -210,9 +224,8 @@ def test_full_disk_is_reported_once_and_the_flight_goes_on(tmp_path):
     (logs / "vehicle1.tlog").symlink_to("/dev/full")   # every write: ENOSPC
     with live_vehicle("--truth-log", "/dev/full", log_dir=logs) as v:
         c = _connect(v)
-        texts = {_statustext(c, "Telemetry log stopped", 5.0),
-                 _statustext(c, "Truth log stopped", 5.0)}
-        assert all(t is not None and "No space left" in t for t in texts), texts
+        texts = _statustexts(c, ("Telemetry log stopped", "Truth log stopped"), 10.0)
+        assert len(texts) == 2 and all("No space left" in t for t in texts), texts
         _still_flying(c)
         rc, err = _stop(v, signal.SIGTERM)
     assert rc == 0
