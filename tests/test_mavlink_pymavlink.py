@@ -12,7 +12,7 @@ import time
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil  # noqa: E402
 
-from live_vehicle import ROOT, free_udp_ports, live_vehicle  # noqa: E402
+from live_vehicle import ROOT, free_udp_ports, live_vehicle, statustexts  # noqa: E402
 
 M = mavutil.mavlink
 NAN = float("nan")
@@ -36,13 +36,6 @@ def _long(c, command: int, *p: float) -> None:
     c.mav.command_long_send(c.target_system, c.target_component, command, 0, *p)
 
 
-def _statustexts(c, seconds: float) -> list[str]:
-    out, end = [], time.monotonic() + seconds
-    while time.monotonic() < end:
-        m = c.recv_match(type="STATUSTEXT", blocking=True, timeout=0.2)
-        if m is not None:
-            out.append(m.text)
-    return out
 
 
 def test_heartbeat_fields_and_identity():
@@ -107,7 +100,7 @@ def test_full_parameter_list_is_complete_and_consistent():
                              M.MAV_PARAM_TYPE_REAL32)
         m = c.recv_match(type="PARAM_VALUE", blocking=True, timeout=3)
         assert m.param_id == "MPC_XY_CRUISE" and m.param_value == 5.0
-        assert any("outside" in t for t in _statustexts(c, 1.0))
+        assert any("outside" in t for t in statustexts(c, 1.0))
 
 
 def _rate_hz(c, msg_type: str, sim_seconds: float) -> float:
@@ -154,7 +147,7 @@ def test_unknown_duplicate_and_refused_commands():
         # takeoff while disarmed: refused with a reason
         _long(c, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, NAN)
         assert _ack(c, M.MAV_CMD_NAV_TAKEOFF).result == M.MAV_RESULT_TEMPORARILY_REJECTED
-        assert any("not armed" in t for t in _statustexts(c, 1.0))
+        assert any("not armed" in t for t in statustexts(c, 1.0))
         _long(c, M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         assert _ack(c, M.MAV_CMD_COMPONENT_ARM_DISARM).result == M.MAV_RESULT_ACCEPTED
         _long(c, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, NAN)

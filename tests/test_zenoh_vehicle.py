@@ -11,7 +11,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as M  # noqa: E402
 
-from live_vehicle import live_vehicle  # noqa: E402
+from live_vehicle import live_vehicle, statustexts  # noqa: E402
 from zenoh_helpers import Watcher, free_tcp_port  # noqa: E402
 
 NAN = math.nan
@@ -50,15 +50,6 @@ def test_state_at_50hz_without_gaps_equals_the_truth_log(tmp_path):
         assert s.rotor_speeds_radps == tuple(float(r[f"rotor{k}_radps"]) for k in range(1, 5))
 
 
-def _statustexts(c, seconds: float) -> list[str]:
-    import time
-
-    out, deadline = [], time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        m = c.recv_match(type="STATUSTEXT", blocking=True, timeout=0.2)
-        if m is not None:
-            out.append(m.text)
-    return out
 
 
 def test_zenoh_commands_fly_and_refusals_match_mavlink():
@@ -77,7 +68,7 @@ def test_zenoh_commands_fly_and_refusals_match_mavlink():
             c.wait_heartbeat(timeout=10)
             c.mav.command_long_send(1, 1, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, NAN, NAN, NAN,
                                     NAN)
-            texts = [t for t in _statustexts(c, 1.5) if "denied" in t]
+            texts = [t for t in statustexts(c, 1.5) if "denied" in t]
             c.close()
             ack = w.command(1, {"cmd": "takeoff", "altitude": 5})
             assert not ack["accepted"] and ack["result"] == "temporarily rejected"

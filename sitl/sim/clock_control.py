@@ -9,6 +9,7 @@ call pause/resume/step/run_until/set_speed.  The same requests, as plain dicts, 
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 import time
 from typing import Any
 
@@ -120,44 +121,35 @@ class ClockControl:
                 self._begin_segment()
             self._cv.notify_all()
 
+    def _raise_target(self, what: str, target_of: Callable[[], int],
+                      refuse_paused: bool = True) -> int:
+        """Lockstep: raise the physics-step target to target_of() (evaluated under the lock,
+        so a simulation in flight cannot make it overshoot); returns the target."""
+        with self._cv:
+            if self._kind is not ClockKind.LOCKSTEP:
+                raise ValueError(f"{what} needs lockstep mode (sitl run --lockstep, or the "
+                                 "request {\"op\": \"mode\", \"mode\": \"lockstep\"})")
+            if refuse_paused and self._paused:
+                raise ValueError("the clock is paused; resume it first")
+            self._target_steps = max(self._target_steps, target_of())
+            self._cv.notify_all()
+            return self._target_steps
+
     def step(self, n: int) -> int:
         """Lockstep: allow n more physics steps; returns the physics-step count to wait for."""
         if n < 0:
             raise ValueError("step count must be >= 0")
-        with self._cv:
-            if self._kind is not ClockKind.LOCKSTEP:
-                raise ValueError("step needs lockstep mode (sitl run --lockstep, or the "
-                                 "request {\"op\": \"mode\", \"mode\": \"lockstep\"})")
-            if self._paused:
-                raise ValueError("the clock is paused; resume it first")
-            self._target_steps = max(self._target_steps, self._steps) + n
-            self._cv.notify_all()
-            return self._target_steps
+        return self._raise_target("step", lambda: max(self._target_steps, self._steps) + n)
 
     def allow_steps(self, physics_steps: int) -> int:
-        """Lockstep: allow running up to an absolute physics-step count (atomic, so a
-        controller on another thread cannot race the simulation's progress)."""
-        with self._cv:
-            if self._kind is not ClockKind.LOCKSTEP:
-                raise ValueError("allow_steps needs lockstep mode")
-            self._target_steps = max(self._target_steps, physics_steps)
-            self._cv.notify_all()
-            return self._target_steps
+        """Lockstep: allow running up to an absolute physics-step count (a world worker's
+        clock: the coordinator's step requests are absolute)."""
+        return self._raise_target("allow_steps", lambda: physics_steps, refuse_paused=False)
 
     def run_until(self, t_us: int) -> int:
-        """Lockstep: allow physics steps until sim time reaches t_us; returns the step count.
-        The target is absolute and set under one lock, so steps in flight cannot make it
-        overshoot."""
-        with self._cv:
-            if self._kind is not ClockKind.LOCKSTEP:
-                raise ValueError("run_until needs lockstep mode (sitl run --lockstep, or the "
-                                 "request {\"op\": \"mode\", \"mode\": \"lockstep\"})")
-            if self._paused:
-                raise ValueError("the clock is paused; resume it first")
-            target = self._steps + max(0, -(-(t_us - self._t_us) // self.physics_dt_us))
-            self._target_steps = max(self._target_steps, target)
-            self._cv.notify_all()
-            return self._target_steps
+        """Lockstep: allow physics steps until sim time reaches t_us; returns the step count."""
+        return self._raise_target("run_until", lambda: self._steps + max(
+            0, -(-(t_us - self._t_us) // self.physics_dt_us)))
 
     def wait_steps(self, physics_steps: int, timeout_s: float) -> bool:
         """Block until the simulation has done physics_steps steps (False on timeout)."""
