@@ -1,3 +1,3 @@
-from sitl.cli import main
+from sitl.app.cli import main
 
 raise SystemExit(main())

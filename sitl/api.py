@@ -29,12 +29,12 @@ from sitl.autopilot.modes import CommandResult, FlightMode, LandedState, Notice
 from sitl.autopilot.setpoint import SetpointKind, setpoint_row
 from sitl.config.loader import Scenario, load_scenario
 from sitl.physics.state import EULER, OMEGA, POS, QUAT, VEL
-from sitl.sim.build import RunSettings, build_fleet, fleet_members
+from sitl.engine.build import RunSettings, build_fleet, fleet_members
 from sitl.sensors.faults import FailureType, FailureUnit
-from sitl.sim.commands import execute
-from sitl.sim.faults import inject_failure
-from sitl.sim.simulation import Simulation
-from sitl.sim.timeline import Timeline
+from sitl.engine.commands import execute
+from sitl.engine.faults import inject_failure
+from sitl.engine.simulation import Simulation
+from sitl.engine.timeline import Timeline
 
 __all__ = ["Sim", "Vehicle", "StateView", "FailureUnit", "FailureType"]
 
@@ -63,6 +63,7 @@ class Vehicle:
         self.index = index
         self.instance = instance
         self.sysid = instance + 1
+        self._notices = owner.simulation.outboxes[index].reader()
 
     @property
     def _sim(self) -> Simulation:
@@ -105,10 +106,7 @@ class Vehicle:
 
     def events(self) -> list[Notice]:
         """What the vehicle said (STATUSTEXT) since the last call."""
-        ap = self._sim.autopilots[self.index]
-        out = list(ap.events)
-        ap.events.clear()
-        return out
+        return self._notices.notices()
 
     def command(self, cmd: c.Command) -> CommandResult:
         """Carry out a typed command (sitl.autopilot.commands) as a MAVLink command would."""
@@ -126,7 +124,7 @@ class Vehicle:
 
     def inject_failure(self, unit: FailureUnit | int, ftype: FailureType | int,
                        instance: int = 0, value: float | None = None) -> CommandResult:
-        """Inject a failure as MAV_CMD_INJECT_FAILURE does (sitl.sim.faults), without the
+        """Inject a failure as MAV_CMD_INJECT_FAILURE does (sitl.engine.faults), without the
         SYS_FAILURE_EN gate (that one guards the MAVLink command, `command(InjectFailure)`).
         Motors are numbered 1.. in the vehicle file's order (0: all); FailureType.OK heals."""
         return inject_failure(self._sim, self.index, int(unit), int(ftype), instance, value)

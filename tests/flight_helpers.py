@@ -10,7 +10,7 @@ from sitl.autopilot.parameters import Parameters
 from sitl.config.loader import load_vehicle
 from sitl.config.schema import SensorNoiseConfig
 from sitl.physics.model import VehicleModel, build_vehicle_model
-from sitl.sim.simulation import InitialState, Simulation
+from sitl.engine.simulation import InitialState, Simulation
 
 ROOT = Path(__file__).resolve().parent.parent
 VEHICLES = ("seed_x", "seed_plus", "seed_plus_doc002")

@@ -12,7 +12,7 @@ from sitl.api import Sim
 from sitl.autopilot import commands as cmd
 from sitl.autopilot.modes import FlightMode
 from sitl.config import ConfigError
-from sitl.sim.build import GRID_SPACING_M
+from sitl.engine.build import GRID_SPACING_M
 
 from flight_helpers import ROOT
 

@@ -14,7 +14,7 @@ from reference_model import REPO, SEED_HOVER
 from sitl.config import load_scenario
 from sitl.output.csvlog import read_csv
 from sitl.physics.bodies import Integrator
-from sitl.sim.openloop import run_open_loop
+from sitl.engine.openloop import run_open_loop
 
 HEADER = "t,x,y,z,vx,vy,vz,roll,pitch,yaw,wx,wy,wz"
 

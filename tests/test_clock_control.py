@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from sitl.sim.clock import ClockKind
-from sitl.sim.clock_control import ClockControl
+from sitl.engine.clock import ClockKind
+from sitl.engine.clock_control import ClockControl
 
 
 def test_run_until_after_pending_steps_does_not_add_them_again():

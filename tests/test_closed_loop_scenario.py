@@ -12,8 +12,8 @@ import numpy as np
 from flight_helpers import ROOT, make_sim
 from sitl.config import load_scenario
 from sitl.output.csvlog import read_csv
-from sitl.sim.clock import ClockKind, Pacer
-from sitl.sim.closedloop import run_closed_loop
+from sitl.engine.clock import ClockKind, Pacer
+from sitl.engine.closedloop import run_closed_loop
 
 SCENARIO = ROOT / "configs" / "scenarios" / "takeoff_hold_land.toml"
 

@@ -135,7 +135,7 @@ def test_auto_disarm_when_armed_without_takeoff():
     r = fly(sim, 1.5)
     assert r["armed"].all() and (r["rotors"][-1] == sim.models[0].idle_speed_radps).all()
     fly(sim, 1.0)
-    assert not ap.armed and "Auto-disarmed (no takeoff)" in [n.text for n in ap.events]
+    assert not ap.armed and "Auto-disarmed (no takeoff)" in [n.text for n in sim.outboxes[0].reader().notices()]
 
 
 def test_refusals_are_explained():

@@ -2,7 +2,7 @@
 
 MAVLink paths use the real clients: pymavlink and MAVSDK 4.x's failure plugin, against a live
 `sitl run`.  Effects of each fault kind are checked in-process (sitl.api), which runs the very
-same code (sitl.sim.faults) on a simulated clock.
+same code (sitl.engine.faults) on a simulated clock.
 """
 
 from __future__ import annotations

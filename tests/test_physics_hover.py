@@ -9,7 +9,7 @@ from reference_model import HOVER_SPEED, SEED_HOVER
 from sitl.config import load_scenario
 from sitl.physics.bodies import Integrator
 from sitl.physics.state import EULER, OMEGA, POS, QUAT, VEL
-from sitl.sim.openloop import CSV_COLUMNS, run_open_loop
+from sitl.engine.openloop import CSV_COLUMNS, run_open_loop
 from sitl_helpers import bodies, model
 
 COL = {c: i for i, c in enumerate(CSV_COLUMNS)}

@@ -16,6 +16,7 @@ import numpy as np
 from sitl.autopilot import mission as ms
 from sitl.autopilot.failsafe import Failsafes, blind_descent_setpoint
 from sitl.autopilot.land_detector import LandDetector
+from sitl.autopilot.notices import MISSION_CHANGED, MissionReached, Outbox
 from sitl.autopilot.modes import (
     CommandResult, FlightMode, LandedState, Notice, Refusal, Severity,
 )
@@ -63,7 +64,8 @@ class Autopilot:
 
     def __init__(self, params: Parameters, model: VehicleModel, ground_d_m: float,
                  home_ned_m: Sequence[float] = (0.0, 0.0, 0.0),
-                 origin: tuple[float, float, float] = ORIGIN_DEFAULT) -> None:
+                 origin: tuple[float, float, float] = ORIGIN_DEFAULT,
+                 outbox: Outbox | None = None) -> None:
         self.params = params
         self.model = model
         self.ground_d_m = ground_d_m          # NED down of the ground plane under the vehicle
@@ -71,7 +73,7 @@ class Autopilot:
         self.armed = False
         self.mode = FlightMode.HOLD
         self.land_detector = LandDetector(landed=True)
-        self.events: list[Notice] = []        # what the user is told (STATUSTEXT)
+        self.outbox = outbox if outbox is not None else Outbox()   # notices, mission events
         self._t_s = 0.0
         self._est: np.ndarray | None = None
         self._traj: LineTrajectory | None = None
@@ -95,8 +97,8 @@ class Autopilot:
         self.plan = ms.Plan()
         self.mission_seq = 0
         self.mission_state = ms.MissionState.NO_MISSION
-        self.mission_reached: list[int] = []   # item seqs reached since the links last looked
-        self.mission_changed = True            # MISSION_CURRENT is due
+        self._unlim_reached: int | None = None  # LOITER_UNLIM item already announced
+        self.outbox.post(MISSION_CHANGED)      # MISSION_CURRENT is due
         self._plan_version = -1
         self._item_started: int | None = None
         self._item_arrived_at_s: float | None = None
@@ -147,14 +149,14 @@ class Autopilot:
         self.failsafe.gcs_heartbeat(t_s, wall_s)
 
     def _notice(self, text: str, severity: Severity = Severity.INFO) -> None:
-        self.events.append(Notice(severity, text))
+        self.outbox.post(Notice(severity, text))
 
     def _set_mode(self, mode: FlightMode) -> None:
         if mode is not self.mode:
             if self.mode is FlightMode.MISSION and \
                     self.mission_state is ms.MissionState.ACTIVE:
                 self.mission_state = ms.MissionState.PAUSED
-                self.mission_changed = True
+                self.outbox.post(MISSION_CHANGED)
             self.mode = mode
             self._notice(f"Mode: {mode.value}")
 
@@ -286,8 +288,9 @@ class Autopilot:
         self.mission_state = (ms.MissionState.NOT_STARTED if self.plan.items[0]
                               else ms.MissionState.NO_MISSION)
         self._item_started = None
+        self._unlim_reached = None
         self._jumps.clear()
-        self.mission_changed = True
+        self.outbox.post(MISSION_CHANGED)
         if self.mode is FlightMode.MISSION and not self.plan.items[0]:
             self.hold()
 
@@ -297,9 +300,10 @@ class Autopilot:
             return self._refuse(Refusal.DENIED, f"Mission: no item {seq}")
         self.mission_seq = seq
         self._item_started = None
+        self._unlim_reached = None
         if self.mission_state is ms.MissionState.COMPLETE:
             self.mission_state = ms.MissionState.NOT_STARTED
-        self.mission_changed = True
+        self.outbox.post(MISSION_CHANGED)
         return CommandResult.ok()
 
     def start_mission(self) -> CommandResult:
@@ -311,6 +315,7 @@ class Autopilot:
             self.mission_seq = 0
             self._jumps.clear()
         self._item_started = None
+        self._unlim_reached = None
         self._mission_takeoff = self.armed and self.landed and \
             items[self.mission_seq].command != ms.NAV_TAKEOFF
         if self._mission_takeoff:
@@ -319,7 +324,7 @@ class Autopilot:
             self._start_line(pos, np.zeros(3),
                              np.array([pos[0], pos[1], self.home_ned_m[2] - alt]))
         self.mission_state = ms.MissionState.ACTIVE
-        self.mission_changed = True
+        self.outbox.post(MISSION_CHANGED)
         self._set_mode(FlightMode.MISSION)
         return CommandResult.ok()
 
@@ -341,16 +346,17 @@ class Autopilot:
 
     def _mission_done(self) -> None:
         self.mission_state = ms.MissionState.COMPLETE
-        self.mission_changed = True
+        self.outbox.post(MISSION_CHANGED)
         self._notice("Mission finished")
         if self.armed and not self.landed:
             self.hold()
 
     def _advance(self) -> None:
-        self.mission_reached.append(self.mission_seq)
+        self.outbox.post(MissionReached(self.mission_seq))
         self.mission_seq += 1
         self._item_started = None
-        self.mission_changed = True
+        self._unlim_reached = None
+        self.outbox.post(MISSION_CHANGED)
 
     def _mission_tick(self, height_m: float) -> None:
         """Run the current mission item (AUTO.MISSION)."""
@@ -370,7 +376,7 @@ class Autopilot:
             if start:
                 self._item_started = self.mission_seq
                 self._item_arrived_at_s = None
-                self.mission_changed = True
+                self.outbox.post(MISSION_CHANGED)
             if not self._run_item(it, start, height_m):
                 return  # this item takes time: continue next tick
 
@@ -406,8 +412,9 @@ class Autopilot:
             if cmd in (ms.NAV_WAYPOINT, ms.NAV_LOITER_TIME, ms.NAV_DELAY):
                 wait = it.param1 if math.isfinite(it.param1) and it.param1 > 0 else 0.0
             if cmd == ms.NAV_LOITER_UNLIM:
-                if self.mission_seq not in self.mission_reached:
-                    self.mission_reached.append(self.mission_seq)
+                if self._unlim_reached != self.mission_seq:   # once per arrival
+                    self._unlim_reached = self.mission_seq
+                    self.outbox.post(MissionReached(self.mission_seq))
                 return False  # holds until the user moves the mission on
             if self._t_s - self._item_arrived_at_s < wait:
                 return False
@@ -437,10 +444,11 @@ class Autopilot:
             left = self._jumps.get(self.mission_seq, int(it.param2))
             if left != 0 and 0 <= target < len(self.plan.items[0]):
                 self._jumps[self.mission_seq] = left - 1 if left > 0 else left
-                self.mission_reached.append(self.mission_seq)
+                self.outbox.post(MissionReached(self.mission_seq))
                 self.mission_seq = target
                 self._item_started = None
-                self.mission_changed = True
+                self._unlim_reached = None
+                self.outbox.post(MISSION_CHANGED)
                 return True
         elif cmd == ms.DO_SET_HOME:
             if it.param1 > 0.5 or not (it.x or it.y):

@@ -13,7 +13,7 @@ import socket
 import threading
 from typing import Any
 
-from sitl.sim.clock_control import ClockControl
+from sitl.engine.clock_control import ClockControl
 
 MAX_DATAGRAM = 65507
 

@@ -23,7 +23,7 @@ from sitl.autopilot.modes import Notice, Severity
 
 if TYPE_CHECKING:
     from sitl.links.mavlink.link import MavlinkLink
-    from sitl.sim.simulation import Simulation
+    from sitl.engine.simulation import Simulation
 
 FLUSH_PERIOD_S = 0.5   # the flusher's period: data reaches the file within about this
 
@@ -165,7 +165,7 @@ class LogAlarm:
                     pending = True   # nobody to tell yet
                     continue
                 vehicles.remove(k)
-                sim.autopilots[k].events.append(Notice(Severity.CRITICAL, f.notice_text()))
+                sim.autopilots[k].outbox.post(Notice(Severity.CRITICAL, f.notice_text()))
         if not pending:
             self._seen = LogFile.failures
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from sitl.output.logfile import LogFile, whole_lines
 from sitl.physics.state import OMEGA, POS, QUAT, VEL
-from sitl.sim.simulation import Simulation
+from sitl.engine.simulation import Simulation
 
 STATE_COLUMNS = ("n_m", "e_m", "d_m", "vn_mps", "ve_mps", "vd_mps", "qw", "qx", "qy", "qz")
 RATE_COLUMNS = ("p_radps", "q_radps", "r_radps")

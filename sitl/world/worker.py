@@ -10,8 +10,8 @@ from dataclasses import dataclass
 import zenoh
 
 from sitl.links.zenoh import keys
-from sitl.sim.clock_control import ClockControl
-from sitl.sim.simulation import Simulation
+from sitl.engine.clock_control import ClockControl
+from sitl.engine.simulation import Simulation
 from sitl.world import protocol as pr
 
 JOIN_TIMEOUT_S = 5.0

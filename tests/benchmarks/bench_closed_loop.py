@@ -13,7 +13,7 @@ from sitl.config.loader import load_vehicle
 from sitl.config.schema import SensorNoiseConfig
 from sitl.physics.bodies import Integrator
 from sitl.physics.model import build_vehicle_model
-from sitl.sim.simulation import InitialState, Simulation
+from sitl.engine.simulation import InitialState, Simulation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchlib import Figures  # noqa: E402

@@ -43,7 +43,7 @@ while time.time() < end:
 
 
 def free_run_with_links(seconds: float) -> tuple[float, int]:
-    from sitl.sim.vehicle_runtime import LinkPorts, RunOptions, build_runtime
+    from sitl.app.vehicles import LinkPorts, RunOptions, build_runtime
 
     api, gcs, api_local, gcs_local = free_udp_ports(4)
     drain = subprocess.Popen([sys.executable, "-c", DRAIN, str(api), str(gcs)])

@@ -79,7 +79,7 @@ while time.time() < end:
 
 # ----------------------------------------------------------------------------- links swarm
 def _links_runtime(n: int):
-    from sitl.sim.vehicle_runtime import LinkPorts, RunOptions, build_runtime
+    from sitl.app.vehicles import LinkPorts, RunOptions, build_runtime
     from sitl.testing.vehicle import free_udp_port_blocks
 
     api, api_local, gcs_local, gcs = free_udp_port_blocks(4, n)

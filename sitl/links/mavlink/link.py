@@ -29,10 +29,10 @@ from sitl.links.mavlink.missions import MissionService
 from sitl.links.mavlink.offboard import OffboardWatch, decode_attitude, decode_global, decode_local
 from sitl.links.mavlink.params import MAV_TYPE, ParamTable, decode_value
 from sitl.sensors.geo import geodetic_to_ned
-from sitl.sim.snapshot import VehicleSnapshot
+from sitl.engine.snapshot import VehicleSnapshot
 
 if TYPE_CHECKING:
-    from sitl.sim.simulation import Simulation
+    from sitl.engine.simulation import Simulation
 
 HEARTBEAT_PERIOD_S = 1.0
 MAX_DATAGRAM = 1400          # bytes; MAVSDK reads datagrams into a 2048-byte buffer
@@ -339,7 +339,7 @@ class MavlinkLink:
             self.ctx.rx_refused += 1
             if row not in self._offboard_complaints:  # say it once, not 20 times a second
                 self._offboard_complaints.add(row)
-                ap.events.append(Notice(Severity.WARNING, f"Offboard {kind} ignored: {row}"))
+                ap.outbox.post(Notice(Severity.WARNING, f"Offboard {kind} ignored: {row}"))
             return
         clamped = guard.clamp_setpoint(row, ap.params)
         if clamped:
@@ -348,7 +348,7 @@ class MavlinkLink:
             for what in clamped:
                 if what not in self._clamp_told:   # the first time per kind
                     self._clamp_told.add(what)
-                    ap.events.append(Notice(Severity.WARNING,
+                    ap.outbox.post(Notice(Severity.WARNING,
                                             f"Offboard setpoint clamped: {what}"))
         self.offboard.seen()
         ap.offboard_setpoint(row)
@@ -392,7 +392,7 @@ class MavlinkLink:
         if isinstance(cmd, CommandResult):
             res = cmd
             if res.reason:
-                sim.autopilots[self.vehicle].events.append(Notice(Severity.WARNING, res.reason))
+                sim.autopilots[self.vehicle].outbox.post(Notice(Severity.WARNING, res.reason))
         else:
             res = self.execute(sim, self.vehicle, cmd)
         return RESULT[res.refusal] if not res.accepted else mav.MAV_RESULT_ACCEPTED
@@ -591,13 +591,13 @@ class MavlinkLink:
             return  # PX4 does not answer unknown names
         if name not in table.index:
             self._refused()
-            sim.autopilots[self.vehicle].events.append(
+            sim.autopilots[self.vehicle].outbox.post(
                 Notice(Severity.WARNING, f"Param set denied: unknown parameter {name}"))
             return
         d = params.definition(name)
         if msg.param_type != MAV_TYPE[d.type]:
             self._refused()
-            sim.autopilots[self.vehicle].events.append(Notice(
+            sim.autopilots[self.vehicle].outbox.post(Notice(
                 Severity.WARNING, f"Param {name}: type {msg.param_type} given, it is "
                 f"{'INT32' if d.type is ParamType.INT32 else 'REAL32'}"))
         else:
@@ -605,5 +605,5 @@ class MavlinkLink:
                 params.set(name, decode_value(msg.param_type, msg.param_value))
             except ParamError as exc:
                 self._refused()
-                sim.autopilots[self.vehicle].events.append(Notice(Severity.WARNING, str(exc)))
+                sim.autopilots[self.vehicle].outbox.post(Notice(Severity.WARNING, str(exc)))
         self.send(table.value_message(name))  # echo the stored value (old one if refused)

@@ -17,7 +17,7 @@ from sitl.autopilot.modes import FlightMode
 from sitl.autopilot.setpoint import O_Q, O_RATES, O_THRUST_N, SP_ACC, SP_POS, SP_VEL, SP_YAW, SP_YAWRATE
 from sitl.physics.state import EULER, OMEGA, POS, QUAT, VEL, YAW
 from sitl.sensors.geo import ned_to_geodetic
-from sitl.sim.snapshot import VehicleSnapshot
+from sitl.engine.snapshot import VehicleSnapshot
 from sitl.links.mavlink import px4
 
 SENSORS = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL

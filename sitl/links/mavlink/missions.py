@@ -16,6 +16,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from sitl.autopilot import mission as ms
 from sitl.autopilot.modes import Notice, Severity
+from sitl.autopilot.notices import MISSION_CHANGED
 
 if TYPE_CHECKING:
     from sitl.autopilot.autopilot import Autopilot
@@ -90,7 +91,7 @@ class MissionService:
             if msg.count > ms.MAX_ITEMS:
                 self.on_refused()
                 self._ack(peer, mtype, mav.MAV_MISSION_NO_SPACE)
-                ap.events.append(Notice(Severity.WARNING,
+                ap.outbox.post(Notice(Severity.WARNING,
                                         f"Mission denied: {msg.count} items > {ms.MAX_ITEMS}"))
                 return
             if msg.count == 0:
@@ -114,7 +115,7 @@ class MissionService:
                 self.on_refused()
                 self.upload = None
                 self._ack(peer, mtype, ACK_ERRORS[problem])
-                ap.events.append(Notice(Severity.WARNING,
+                ap.outbox.post(Notice(Severity.WARNING,
                                         f"Mission item {msg.seq} refused ({problem}); "
                                         "previous mission kept"))
                 return
@@ -126,7 +127,7 @@ class MissionService:
             ap.set_plan(mtype, up.items)
             self._ack(peer, mtype, mav.MAV_MISSION_ACCEPTED)
             if mtype == 0:
-                ap.events.append(Notice(Severity.INFO, f"Mission uploaded: {up.count} items"))
+                ap.outbox.post(Notice(Severity.INFO, f"Mission uploaded: {up.count} items"))
         elif kind == "MISSION_REQUEST_LIST":
             items = ap.plan.items[mtype]
             self.send(mav.MAVLink_mission_count_message(peer[0], peer[1], len(items), mtype))
@@ -141,7 +142,7 @@ class MissionService:
             self._ack(peer, mtype, mav.MAV_MISSION_ACCEPTED)
         elif kind == "MISSION_SET_CURRENT":
             ap.set_mission_current(msg.seq)
-            ap.mission_changed = True  # MISSION_CURRENT answers, with the seq now current
+            ap.outbox.post(MISSION_CHANGED)  # MISSION_CURRENT answers, with the seq now current
 
     @property
     def busy(self) -> bool:

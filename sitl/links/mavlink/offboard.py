@@ -21,7 +21,7 @@ from sitl.autopilot.setpoint import (
     SetpointKind,
 )
 from sitl.sensors.geo import geodetic_to_ned
-from sitl.sim.snapshot import VehicleSnapshot
+from sitl.engine.snapshot import VehicleSnapshot
 from sitl.physics.state import POS, YAW
 
 IGNORE_POS = 0b111

@@ -13,7 +13,7 @@ import zenoh
 from sitl.links.zenoh import codec, keys
 from sitl.links.zenoh.commands import CommandHandler, Execute
 from sitl.links.zenoh.publisher import StatePublisher
-from sitl.sim.simulation import Simulation
+from sitl.engine.simulation import Simulation
 
 
 class WorldView:

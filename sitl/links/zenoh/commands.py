@@ -1,5 +1,5 @@
 """JSON commands on `sitl/<world>/vehicle/<id>/cmd`, carried out on the simulation thread
-through the same path as MAVLink commands (sitl.sim.commands.execute), acked on `.../cmd/ack`.
+through the same path as MAVLink commands (sitl.engine.commands.execute), acked on `.../cmd/ack`.
 
     {"cmd": "arm"} {"cmd": "disarm", "force": true} {"cmd": "takeoff", "altitude": 5}
     {"cmd": "land"} {"cmd": "rtl"} {"cmd": "mode", "mode": "AUTO.LOITER"}
@@ -22,7 +22,7 @@ from sitl.autopilot.modes import CommandResult, FlightMode, Notice, Refusal, Sev
 from sitl.autopilot.setpoint import SetpointKind, setpoint_row
 from sitl.links.mavlink.guard import clamp_setpoint
 from sitl.links.mavlink.offboard import OffboardWatch
-from sitl.sim.simulation import Simulation
+from sitl.engine.simulation import Simulation
 
 Execute = Callable[[Simulation, int, c.Command], CommandResult]
 MODES = {m.value: m for m in FlightMode} | {m.name: m for m in FlightMode}
@@ -109,7 +109,7 @@ class CommandHandler:
             cmd = parse(body)
         except BadCommand as exc:
             self.stats["rx_bad"] += 1
-            ap.events.append(Notice(Severity.WARNING, str(exc)))
+            ap.outbox.post(Notice(Severity.WARNING, str(exc)))
             res = CommandResult.refuse(Refusal.DENIED, str(exc))
         else:
             if isinstance(cmd, np.ndarray):
@@ -117,7 +117,7 @@ class CommandHandler:
                     self.stats["sp_clamped"] = self.stats.get("sp_clamped", 0) + 1
                     if what not in self._clamp_told:
                         self._clamp_told.add(what)
-                        ap.events.append(Notice(Severity.WARNING,
+                        ap.outbox.post(Notice(Severity.WARNING,
                                                 f"Offboard setpoint clamped: {what}"))
                 self.offboard[k].seen()
                 ap.offboard_setpoint(cmd)

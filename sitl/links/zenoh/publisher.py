@@ -12,7 +12,7 @@ import zenoh
 
 from sitl.links.zenoh import codec, keys
 from sitl.physics.state import OMEGA, POS, QUAT, VEL
-from sitl.sim.simulation import Simulation
+from sitl.engine.simulation import Simulation
 
 
 def _record_dtype(n_rotors: int) -> np.dtype:

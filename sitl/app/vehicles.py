@@ -17,14 +17,14 @@ from sitl.links.mavlink.link import MavlinkLink
 from sitl.links.mavlink.messages import LinkContext, LinkProfile
 from sitl.links.tlog import TlogWriter
 from sitl.output.logfile import LogAlarm
-from sitl.sim.build import (
+from sitl.engine.build import (
     MAX_MAVLINK_SYSID, RunSettings, build_fleet, default_vehicle, fleet_members,
     warm_up_kernels,
 )
-from sitl.sim.clock import ClockKind
-from sitl.sim.clock_control import ClockControl
-from sitl.sim.commands import execute
-from sitl.sim.runtime import Runtime
+from sitl.engine.clock import ClockKind
+from sitl.engine.clock_control import ClockControl
+from sitl.engine.commands import execute
+from sitl.app.runtime import Runtime
 
 __all__ = ["LinkPorts", "RunOptions", "build_runtime", "default_vehicle"]
 

@@ -21,7 +21,7 @@ import math
 
 from sitl.autopilot.modes import CommandResult, Notice, Refusal, Severity
 from sitl.sensors.faults import SENSOR_NAMES, SUPPORTED, FailureType, FailureUnit
-from sitl.sim.simulation import Simulation
+from sitl.engine.simulation import Simulation
 
 DEGRADED_MOTOR_FACTOR = 0.5
 LOW_BATTERY_FRACTION = 0.1
@@ -62,7 +62,7 @@ def inject_failure(sim: Simulation, i: int, unit: int, ftype: int, instance: int
             ftype, LOW_BATTERY_FRACTION if value is None else value)
     else:
         sim.sensors.set_fault(SENSOR_NAMES[unit], i, ftype, value)
-    sim.autopilots[i].events.append(Notice(
+    sim.autopilots[i].outbox.post(Notice(
         Severity.INFO if ftype is FailureType.OK else Severity.WARNING,
         f"Failure injected: {what} {t_name}"))
     return CommandResult.ok()

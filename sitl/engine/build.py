@@ -12,7 +12,7 @@ from sitl.config.loader import Scenario, load_vehicle
 from sitl.config.schema import HomeConfig, InitialConfig, SensorNoiseConfig, VehicleConfig
 from sitl.physics.bodies import Integrator
 from sitl.physics.model import VehicleModel, build_vehicle_model
-from sitl.sim.simulation import InitialState, Simulation
+from sitl.engine.simulation import InitialState, Simulation
 
 GRID_SPACING_M = 3.0   # spawn grid: rotor tips of neighbours stay metres apart
 MAX_MAVLINK_SYSID = 250  # PX4's MAV_SYS_ID range; larger fleets fly headless (API, Zenoh)

@@ -18,8 +18,8 @@ from sitl.physics.state import QUAT, VEL
 from sitl.physics.wind import WindModel, drag_force_ned
 from sitl.sensors.faults import FailureType, FailureUnit
 from sitl.sensors.suite import body_from_ned
-from sitl.sim.faults import inject_failure
-from sitl.sim.simulation import Simulation
+from sitl.engine.faults import inject_failure
+from sitl.engine.simulation import Simulation
 
 T_EPS_S = 1e-9
 
@@ -64,7 +64,7 @@ def apply_fault(sim: Simulation, i: int, f: FaultConfig) -> None:
     res = inject_failure(sim, i, FAULT_UNITS[f.target], FailureType[f.kind.upper()],
                          f.instance, f.value)
     if not res.accepted:
-        sim.autopilots[i].events.append(Notice(Severity.WARNING, res.reason))
+        sim.autopilots[i].outbox.post(Notice(Severity.WARNING, res.reason))
 
 
 class Timeline:

@@ -9,8 +9,8 @@ import numpy as np
 from sitl.config.errors import ConfigError
 from sitl.config.loader import Scenario
 from sitl.physics.bodies import Integrator
-from sitl.sim.clock import Pacer
-from sitl.sim.openloop import CSV_COLUMNS, run_open_loop
+from sitl.engine.clock import Pacer
+from sitl.engine.openloop import CSV_COLUMNS, run_open_loop
 
 
 def simulate_scenario(scenario: Scenario, integrator: Integrator | None = None,
@@ -28,7 +28,7 @@ def simulate_scenario(scenario: Scenario, integrator: Integrator | None = None,
                           "with sitl run or the Python API (sitl.api)")
     if scenario.config.input is not None:
         return list(CSV_COLUMNS), run_open_loop(scenario, integrator, progress), []
-    from sitl.sim.closedloop import run_closed_loop
+    from sitl.engine.closedloop import run_closed_loop
 
     result = run_closed_loop(scenario, integrator, pacer, progress)
     return result.columns, result.rows, result.events

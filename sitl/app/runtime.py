@@ -16,12 +16,15 @@ from queue import Empty, SimpleQueue
 
 from pymavlink.dialects.v20 import common as mav
 
+from sitl.autopilot.modes import Notice
+from sitl.autopilot.notices import MissionChanged, MissionReached
+
 from sitl.config.schema import DisturbanceConfig, FaultConfig, SetpointConfig, WindConfig
 from sitl.links.mavlink.link import MavlinkLink
 from sitl.links.mavlink.messages import mission_current
-from sitl.sim.clock_control import UNLIMITED, ClockControl
-from sitl.sim.simulation import Simulation, StepHook
-from sitl.sim.timeline import Timeline
+from sitl.engine.clock_control import UNLIMITED, ClockControl
+from sitl.engine.simulation import Simulation, StepHook
+from sitl.engine.timeline import Timeline
 
 SELECT_TIMEOUT_S = 0.05
 
@@ -49,6 +52,8 @@ class Runtime:
         self._by_vehicle: dict[int, list[MavlinkLink]] = {}
         for link in links:
             self._by_vehicle.setdefault(link.vehicle, []).append(link)
+        # each link reads its vehicle's notices and mission events for itself
+        self._readers = {id(link): sim.outboxes[link.vehicle].reader() for link in links}
         self._net = threading.Thread(target=self._network_loop, name="sitl-network", daemon=True)
 
     # --------------------------------------------------------------------- network thread
@@ -119,25 +124,22 @@ class Runtime:
                     link.on_tick(t_us, snapshot, built)
                 if link.missions.busy:
                     link.missions.tick()
-            if ap.events or ap.mission_reached or ap.mission_changed:
-                self._notify(ap, links, snapshot)
+            for link in links:
+                reader = self._readers[id(link)]
+                if reader:
+                    self._notify(link, reader.take(), snapshot)
 
     @staticmethod
-    def _notify(ap, links: list[MavlinkLink], snapshot: Callable) -> None:
-        """STATUSTEXTs, mission items reached and MISSION_CURRENT, to every link of a vehicle."""
-        notices = list(ap.events)
-        ap.events.clear()
-        reached = list(ap.mission_reached)
-        ap.mission_reached.clear()
-        mission_changed = ap.mission_changed
-        ap.mission_changed = False
-        for link in links:
-            for notice in notices:
-                link.statustext(notice)
-            for seq in reached:
-                link.send(mav.MAVLink_mission_item_reached_message(seq))
-            if mission_changed or reached:
-                link.send(mission_current(snapshot(), link.ctx))
+    def _notify(link: MavlinkLink, events: list, snapshot: Callable) -> None:
+        """STATUSTEXTs, mission items reached and one MISSION_CURRENT, to one link."""
+        reached = [e.seq for e in events if isinstance(e, MissionReached)]
+        for e in events:
+            if isinstance(e, Notice):
+                link.statustext(e)
+        for seq in reached:
+            link.send(mav.MAVLink_mission_item_reached_message(seq))
+        if reached or any(isinstance(e, MissionChanged) for e in events):
+            link.send(mission_current(snapshot(), link.ctx))
 
     def run(self) -> None:
         """Run until stop() or end_us (blocks the calling thread, which becomes the simulation

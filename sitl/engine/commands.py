@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from sitl.autopilot import commands as c
 from sitl.autopilot.modes import CommandResult, Refusal
-from sitl.sim.faults import inject_failure
-from sitl.sim.simulation import Simulation
+from sitl.engine.faults import inject_failure
+from sitl.engine.simulation import Simulation
 
 
 def execute(sim: Simulation, i: int, cmd: c.Command) -> CommandResult:

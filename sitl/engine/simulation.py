@@ -16,6 +16,7 @@ import numpy as np
 from sitl.autopilot import control
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.estimator import TruthEstimator
+from sitl.autopilot.notices import Outbox
 from sitl.autopilot.gains import GAIN_PARAMS, gains_row
 from sitl.autopilot.parameters import Parameters
 from sitl.autopilot.setpoint import C_DIM, O_DIM, O_THRUST_N, empty_setpoints
@@ -27,8 +28,8 @@ from sitl.sensors.battery import Battery
 from sitl.sensors.faults import FailureType
 from sitl.sensors.geo import ned_to_geodetic
 from sitl.sensors.suite import SensorSuite
-from sitl.sim.snapshot import VehicleSnapshot
-from sitl.sim.clock import Pacer
+from sitl.engine.snapshot import VehicleSnapshot
+from sitl.engine.clock import Pacer
 
 # A callback run once per physics step (for per-step logs); it receives the simulation.
 StepHook = Callable[["Simulation"], None]
@@ -79,6 +80,7 @@ class Simulation:
         self.home = home
         self.sensors = SensorSuite(n, noise, home, seed)
         self.estimator = TruthEstimator(n, noise, seed, STATE_DIM)
+        self.outboxes = [Outbox() for _ in range(n)]   # survive a reboot (reset_vehicle)
         self.autopilots = [self._new_autopilot(i) for i in range(n)]
         r = self.bodies.rotor_speed_radps.shape[1]
         self.setpoints = empty_setpoints(n)
@@ -120,7 +122,7 @@ class Simulation:
             ned_to_geodetic(on, oe, 0.0, h.latitude, h.longitude, h.altitude)
         ap = Autopilot(self.params[i], self.models[i], ground_d,
                        home_ned_m=(ini.pos_ned_m[0] - on, ini.pos_ned_m[1] - oe, ground_d),
-                       origin=origin)
+                       origin=origin, outbox=self.outboxes[i])
         if ini.armed_in_air:
             ap.start_in_air()
         return ap

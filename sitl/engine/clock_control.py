@@ -13,7 +13,7 @@ from collections.abc import Callable
 import time
 from typing import Any
 
-from sitl.sim.clock import ClockKind, Pacer
+from sitl.engine.clock import ClockKind, Pacer
 
 UNLIMITED = -1
 IDLE_WAIT_S = 0.01   # how long the simulation thread sleeps when it may not advance

@@ -114,7 +114,7 @@ class ZenohRun:
     def attach(self, runtime, rate_hz: float) -> list[str]:
         """Publish the runtime's vehicles; a worker also takes its clock from the world."""
         from sitl.links.zenoh.bus import VehicleBus
-        from sitl.sim.commands import execute
+        from sitl.engine.commands import execute
 
         ids = [i + 1 for i in runtime.instances]
         self.bus = VehicleBus(self.session, self.world, runtime.sim, ids, runtime.inbox,

@@ -13,11 +13,11 @@ from sitl.autopilot.setpoint import O_Q, O_THRUST_N, SP_POS, SP_VEL
 from sitl.config.loader import Scenario
 from sitl.physics.bodies import Integrator
 from sitl.physics.rotation import quat_to_euler
-from sitl.sim.build import build_simulation
-from sitl.sim.clock import Pacer
-from sitl.sim.openloop import CSV_COLUMNS, state_row
-from sitl.sim.simulation import Simulation
-from sitl.sim.timeline import Timeline
+from sitl.engine.build import build_simulation
+from sitl.engine.clock import Pacer
+from sitl.engine.openloop import CSV_COLUMNS, state_row
+from sitl.engine.simulation import Simulation
+from sitl.engine.timeline import Timeline
 
 MODE_CODES = {m: k for k, m in enumerate(FlightMode)}
 
@@ -77,6 +77,7 @@ def run_closed_loop(scenario: Scenario, integrator: Integrator | None = None,
     record(sim)
     timeline = Timeline(cfg.setpoints, cfg.disturbances, [0], cfg.faults, cfg.wind, cfg.seed)
     events: list[tuple[float, str]] = []
+    notices = sim.outboxes[0].reader()
     end_us = n_steps * sim.physics_dt_us
     while sim.t_us < end_us:
         timeline.apply(sim)
@@ -85,7 +86,6 @@ def run_closed_loop(scenario: Scenario, integrator: Integrator | None = None,
             pacer.wait(sim.t_us)
         if progress is not None:
             progress(sim.t_us / end_us)
-        for notice in ap.events:
+        for notice in notices.notices():
             events.append((sim.t_s, notice.text))
-        ap.events.clear()
     return ClosedLoopResult(columns, rows[:k], events)

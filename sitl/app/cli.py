@@ -8,7 +8,7 @@ from collections.abc import Sequence
 
 from sitl import __version__
 from sitl.config.errors import ConfigError
-from sitl.links.zenoh import cli as zenoh_cli
+from sitl.app import zenoh_run as zenoh_cli
 
 
 class _Parser(argparse.ArgumentParser):
@@ -182,7 +182,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from sitl.config import load_scenario
     from sitl.output.csvlog import write_csv
     from sitl.physics.bodies import Integrator
-    from sitl.sim.runner import simulate_scenario
+    from sitl.engine.runner import simulate_scenario
 
     _output_file(args.out, "--out")
     _output_file(args.plot, "--plot")
@@ -190,7 +190,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     integrator = Integrator(args.integrator) if args.integrator else None
     pacer = None
     if args.speed_factor is not None:
-        from sitl.sim.clock import ClockKind, Pacer
+        from sitl.engine.clock import ClockKind, Pacer
 
         pacer = Pacer(ClockKind.REAL_TIME, args.speed_factor)
     from sitl.output.progress import Progress
@@ -276,7 +276,7 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser, beacon) -> i
 
     from sitl.config import load_scenario
     from sitl.links.mavlink.endpoints import EndpointError, parse_endpoint
-    from sitl.sim.vehicle_runtime import LinkPorts, RunOptions, build_runtime
+    from sitl.app.vehicles import LinkPorts, RunOptions, build_runtime
 
     if args.instance < 0:
         parser.error("--instance must be >= 0")
