@@ -22,11 +22,13 @@ from sitl.autopilot.modes import CommandResult, FlightMode, Notice, Refusal, Sev
 from sitl.autopilot.parameters import ParamError, ParamType
 from sitl.links.mavlink import px4
 from sitl.links.mavlink.codec import Encoder
+from sitl.engine import limits
 from sitl.links.mavlink import guard, signing
 from sitl.links.mavlink.endpoints import Endpoint, UdpEndpoint
 from sitl.links.mavlink.messages import BUILDERS, DEFAULT_RATES_HZ, LinkContext, LinkProfile, heartbeat
 from sitl.links.mavlink.missions import MissionService
-from sitl.links.mavlink.offboard import OffboardWatch, decode_attitude, decode_global, decode_local
+from sitl.engine.offboard import OffboardWatch
+from sitl.links.mavlink.offboard import decode_attitude, decode_global, decode_local
 from sitl.links.mavlink.params import MAV_TYPE, ParamTable, decode_value
 from sitl.sensors.geo import geodetic_to_ned
 from sitl.engine.snapshot import VehicleSnapshot
@@ -341,7 +343,7 @@ class MavlinkLink:
                 self._offboard_complaints.add(row)
                 ap.outbox.post(Notice(Severity.WARNING, f"Offboard {kind} ignored: {row}"))
             return
-        clamped = guard.clamp_setpoint(row, ap.params)
+        clamped = limits.clamp_setpoint(row, ap.params)
         if clamped:
             self.stats["sp_clamped"] += 1
             self.ctx.sp_clamped += 1
@@ -431,7 +433,7 @@ class MavlinkLink:
                 if not math.isfinite(alt) or alt <= 0.0:
                     return self._run(sim, CommandResult.refuse(
                         Refusal.DENIED, f"Takeoff denied: altitude {z:g} m AMSL is not above home"))
-                if alt > guard.MAX_ALTITUDE_M:
+                if alt > limits.MAX_ALTITUDE_M:
                     return self._run(sim, CommandResult.refuse(
                         Refusal.DENIED, f"Takeoff denied: {alt:.3g} m above home is too high"))
             return self._run(sim, cmds.Takeoff(alt))
@@ -456,7 +458,7 @@ class MavlinkLink:
                 return self._run(sim, CommandResult.refuse(Refusal.DENIED,
                                                            "Set home denied: bad coordinates"))
             n, e, d = self._to_ned(lat, lon, z, frame)
-            problem = guard.position_problem(n, e, d)
+            problem = limits.position_problem(n, e, d)
             if problem is not None:
                 return self._run(sim, CommandResult.refuse(Refusal.DENIED,
                                                            f"Set home denied: {problem}"))
@@ -559,7 +561,7 @@ class MavlinkLink:
         elif z == z:
             _, _, dd = self._to_ned(self.ctx.home_lat_deg, self.ctx.home_lon_deg, z, frame)
             d = dd
-        problem = guard.position_problem(*(math.nan if v is None else v for v in (n, e, d)))
+        problem = limits.position_problem(*(math.nan if v is None else v for v in (n, e, d)))
         if problem is not None:
             return CommandResult.refuse(Refusal.DENIED, f"Reposition denied: target {problem}")
         speed = p[0] if p[0] == p[0] and p[0] > 0 else None

@@ -10,8 +10,6 @@ SET_ATTITUDE_TARGET (attitude or body rates with collective thrust 0..1).  Ignor
 from __future__ import annotations
 
 import math
-import time
-from collections import deque
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
@@ -33,8 +31,6 @@ IGNORE_YAW_RATE = 2048
 ATT_IGNORE_RATES = 0b111
 ATT_IGNORE_THRUST = 64
 ATT_IGNORE_ATTITUDE = 128
-WINDOW_S = 1.0
-MIN_RATE_HZ = 2.0
 
 
 def _vec(values: tuple[float, float, float], mask: int, first_bit: int) -> list[float]:
@@ -141,35 +137,3 @@ def decode_attitude(msg: mav.MAVLink_message) -> np.ndarray | str:
     row[SP_KIND] = SetpointKind.RATES
     row[SP_RATES] = [r if not mask & (1 << k) else 0.0 for k, r in enumerate(rates)]
     return row
-
-
-class OffboardWatch:
-    """When setpoints arrived (client wall clock): alive and fit-to-start tests."""
-
-    def __init__(self) -> None:
-        self._times: deque[float] = deque(maxlen=64)
-
-    def seen(self) -> None:
-        self._times.append(time.monotonic())
-
-    @property
-    def active(self) -> bool:
-        """Has this link ever carried an offboard setpoint?"""
-        return bool(self._times)
-
-    def state(self, loss_timeout_s: float) -> tuple[bool, bool]:
-        """(alive: last setpoint younger than loss_timeout_s, start_ok: alive and streaming at
-        >= 2 Hz).  A stream just begun (one fresh setpoint) counts as >= 2 Hz: MAVSDK's
-        offboard.start() follows its first set_*() at once, and PX4 accepts that."""
-        if not self._times:
-            return False, False
-        now = time.monotonic()
-        age = now - self._times[-1]
-        alive = age <= max(loss_timeout_s, 0.05)
-        period = 1.0 / MIN_RATE_HZ
-        recent = [t for t in self._times if now - t <= WINDOW_S]
-        if len(recent) >= 2:
-            fast_enough = (recent[-1] - recent[0]) / (len(recent) - 1) <= period
-        else:
-            fast_enough = len(self._times) == 1 and age <= period
-        return alive, alive and fast_enough and age <= period

@@ -20,8 +20,8 @@ import numpy as np
 from sitl.autopilot import commands as c
 from sitl.autopilot.modes import CommandResult, FlightMode, Notice, Refusal, Severity
 from sitl.autopilot.setpoint import SetpointKind, setpoint_row
-from sitl.links.mavlink.guard import clamp_setpoint
-from sitl.links.mavlink.offboard import OffboardWatch
+from sitl.engine.limits import clamp_setpoint
+from sitl.engine.offboard import OffboardWatch
 from sitl.engine.simulation import Simulation
 
 Execute = Callable[[Simulation, int, c.Command], CommandResult]
