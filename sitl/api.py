@@ -31,10 +31,8 @@ from sitl.config.loader import Scenario, load_scenario
 from sitl.physics.state import EULER, OMEGA, POS, QUAT, VEL
 from sitl.engine.build import RunSettings, build_fleet, fleet_members
 from sitl.sensors.faults import FailureType, FailureUnit
-from sitl.engine.commands import execute
-from sitl.engine.faults import inject_failure
+from sitl.engine.loop import Engine
 from sitl.engine.simulation import Simulation
-from sitl.engine.timeline import Timeline
 
 __all__ = ["Sim", "Vehicle", "StateView", "FailureUnit", "FailureType"]
 
@@ -63,7 +61,8 @@ class Vehicle:
         self.index = index
         self.instance = instance
         self.sysid = instance + 1
-        self._notices = owner.simulation.outboxes[index].reader()
+        self.port = owner.engine.ports[index]   # the same write surface every link uses
+        self._notices = self.port.notices()
 
     @property
     def _sim(self) -> Simulation:
@@ -102,7 +101,7 @@ class Vehicle:
     def gcs_heartbeat(self) -> None:
         """A ground station's HEARTBEAT arrives now (what the links do for MAV_TYPE_GCS); the
         GCS-link-loss failsafe (NAV_DLL_ACT) watches these on sim time."""
-        self._sim.autopilots[self.index].gcs_heartbeat(self._sim.t_s)
+        self.port.gcs_heartbeat()
 
     def events(self) -> list[Notice]:
         """What the vehicle said (STATUSTEXT) since the last call."""
@@ -110,24 +109,26 @@ class Vehicle:
 
     def command(self, cmd: c.Command) -> CommandResult:
         """Carry out a typed command (sitl.autopilot.commands) as a MAVLink command would."""
-        return execute(self._sim, self.index, cmd)
+        return self.port.command(cmd)
 
     def offboard(self, kind: SetpointKind = SetpointKind.TRAJECTORY, **fields: object) -> None:
         """Send an offboard setpoint (fields of sitl.autopilot.setpoint.setpoint_row: pos, vel,
         acc, yaw, yaw_rate, q, rates, thrust, rotor_speeds; local NED).  Tracked once the
-        vehicle is in Offboard mode: `command(SetMode(FlightMode.OFFBOARD))`."""
-        self._sim.autopilots[self.index].offboard_setpoint(setpoint_row(kind, **fields))
+        vehicle is in Offboard mode: `command(SetMode(FlightMode.OFFBOARD))`.  As over MAVLink
+        the setpoint is clamped to the vehicle's limits and must stream (>= 2 Hz of sim time,
+        lost after COM_OF_LOSS_T): send one every few control periods."""
+        self.port.offboard(setpoint_row(kind, **fields), "api", clock=None)
 
     def fail_motor(self, rotor: int, factor: float = 0.0) -> None:
         """Rotor (0-based) spins at factor x its command from now on (0: off)."""
-        self._sim.set_rotor_health(self.index, rotor, factor)
+        self.port.fail_motor(rotor, factor)
 
     def inject_failure(self, unit: FailureUnit | int, ftype: FailureType | int,
                        instance: int = 0, value: float | None = None) -> CommandResult:
         """Inject a failure as MAV_CMD_INJECT_FAILURE does (sitl.engine.faults), without the
         SYS_FAILURE_EN gate (that one guards the MAVLink command, `command(InjectFailure)`).
         Motors are numbered 1.. in the vehicle file's order (0: all); FailureType.OK heals."""
-        return inject_failure(self._sim, self.index, int(unit), int(ftype), instance, value)
+        return self.port.inject_failure(int(unit), int(ftype), instance, value)
 
     @property
     def position_valid(self) -> bool:
@@ -139,7 +140,7 @@ class Vehicle:
              moment_frd_nm: Sequence[float] | None = None) -> None:
         """A constant external force/moment on the body (document 002's r and n), added to the
         scenario's disturbances; push((0, 0, 0), (0, 0, 0)) removes it."""
-        self._owner.timeline.inject(self.index, force_frd_n, moment_frd_nm)
+        self.port.push(force_frd_n, moment_frd_nm)
 
 
 class Sim:
@@ -151,10 +152,7 @@ class Sim:
         self.scenario = scenario
         self.simulation = build_fleet(members, settings,
                                       scenario.config.params if scenario else None)
-        cfg = scenario.config if scenario is not None else None
-        self.timeline = Timeline(cfg.setpoints if cfg else (), cfg.disturbances if cfg else (),
-                                 [m.instance for m in members], cfg.faults if cfg else (),
-                                 cfg.wind if cfg else None, cfg.seed if cfg else 0)
+        self.engine = Engine.of(self.simulation, scenario, [m.instance for m in members])
         self.vehicles = [Vehicle(self, k, m.instance) for k, m in enumerate(members)]
 
     @classmethod
@@ -179,13 +177,7 @@ class Sim:
 
     def step(self, n: int = 1) -> None:
         """Advance exactly n physics steps (the timeline applies at control boundaries)."""
-        sim = self.simulation
-        while n > 0:
-            if sim.phase == 0:
-                self.timeline.apply(sim)
-            k = min(n, sim.control_div - sim.phase)
-            sim.step(k)
-            n -= k
+        self.engine.step(n)
 
     def run_until(self, t_s: float) -> None:
         """Advance until simulated time reaches t_s."""

@@ -26,12 +26,17 @@ def make_sim(vehicle: str = "seed_x", noise: bool = False, seed: int = 0,
                       noise=SensorNoiseConfig(noise=noise), seed=seed)
 
 
+def period(sim: Simulation) -> None:
+    """Finish the current control period (the control cascade alone: no timeline, no ports)."""
+    sim.step(sim.control_div - sim.phase)
+
+
 def fly(sim: Simulation, duration_s: float) -> dict[str, np.ndarray]:
     """Run for duration_s; return per-control-tick arrays of time and true state."""
     t, states, speeds, armed = [], [], [], []
     end = sim.t_us + int(round(duration_s * 1e6))
     while sim.t_us < end:
-        sim.control_tick()
+        period(sim)
         t.append(sim.t_s)
         states.append(sim.truth[0].copy())
         speeds.append(sim.bodies.rotor_speed_radps[0].copy())
@@ -53,6 +58,6 @@ def settle_time(t: np.ndarray, err: np.ndarray, tol: float) -> float:
 def take_off(sim: Simulation, altitude_m: float = 10.0, settle_s: float = 8.0) -> None:
     ap = sim.autopilots[0]
     assert ap.arm().accepted
-    sim.run_until(sim.t_us + 100_000)
+    sim.step(100)
     assert ap.takeoff(altitude_m).accepted
     fly(sim, settle_s)

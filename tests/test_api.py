@@ -81,6 +81,30 @@ def test_commands_take_the_mavlink_path_with_its_refusals():
     assert v.armed
 
 
+def _stream(sim: Sim, v, seconds: float, **setpoint) -> None:
+    """An offboard stream at 50 Hz of sim time, as a script would send it."""
+    for _ in range(int(round(seconds / 0.02))):
+        v.offboard(**setpoint)
+        sim.run_for(0.02)
+
+
+def test_an_api_offboard_stream_that_stops_is_lost_as_over_mavlink():
+    sim = Sim(count=1)
+    v = sim.vehicle(0)
+    v.command(cmd.Arm())
+    v.command(cmd.Takeoff(3.0))
+    sim.run_until(5.0)
+    v.events()
+    v.offboard(pos=(0.0, 0.0, -3.0))
+    assert v.command(cmd.SetMode(FlightMode.OFFBOARD)).accepted
+    _stream(sim, v, 0.5, pos=(0.0, 0.0, -3.0))
+    assert v.mode is FlightMode.OFFBOARD            # alive while it streams
+    loss_s = sim.simulation.params[0]["COM_OF_LOSS_T"]
+    sim.run_for(loss_s + 0.1)                       # the stream stops (sim time)
+    assert v.mode is not FlightMode.OFFBOARD
+    assert any("offboard signal lost" in n.text for n in v.events())
+
+
 def test_offboard_setpoint_and_external_force_and_motor_failure():
     sim = Sim(count=3)
     for v in sim.vehicles:
@@ -92,10 +116,11 @@ def test_offboard_setpoint_and_external_force_and_motor_failure():
     assert flyer.command(cmd.SetMode(FlightMode.OFFBOARD)).accepted
     pushed.push(force_frd_n=(2.0, 0.0, 0.0))
     broken.fail_motor(0)
-    sim.run_for(1.0)
+    _stream(sim, flyer, 1.0, pos=(2.0, -1.0, -6.0), yaw=0.0)
     assert broken.truth.pos_ned_m[2] > -4.0           # one motor off: it falls
     assert pushed.estimate.pos_ned_m[0] > 0.05         # 2 N forward displaces it forward
-    sim.run_for(5.0)
+    _stream(sim, flyer, 5.0, pos=(2.0, -1.0, -6.0), yaw=0.0)
+    assert flyer.mode is FlightMode.OFFBOARD
     assert np.allclose(flyer.estimate.pos_ned_m, (2.0, -1.0, -6.0), atol=0.1)
     assert broken.truth.pos_ned_m[2] == pytest.approx(0.0, abs=0.05)   # on the ground
     pushed.push(force_frd_n=(0.0, 0.0, 0.0))   # the integrator unwinds: back home

@@ -14,6 +14,7 @@ from sitl.config import load_scenario
 from sitl.output.csvlog import read_csv
 from sitl.engine.clock import ClockKind, Pacer
 from sitl.engine.closedloop import run_closed_loop
+from sitl.engine.loop import Engine, HookOrder
 
 SCENARIO = ROOT / "configs" / "scenarios" / "takeoff_hold_land.toml"
 
@@ -122,6 +123,8 @@ def test_real_time_pacer_does_not_run_ahead_of_the_wall_clock():
     pacer = Pacer(ClockKind.REAL_TIME, speed_factor=10.0)
     start = time.perf_counter()
     pacer.start(sim.t_us)
-    sim.run_until(1_000_000, pacer=pacer)
+    engine = Engine(sim)
+    engine.add_tick_hook(lambda s: pacer.wait(s.t_us), HookOrder.PACE)
+    engine.run_until(1_000_000)
     assert time.perf_counter() - start >= 0.1 * 0.95    # 1 s simulated at 10x
     assert pacer.achieved_speed_factor(sim.t_us) <= 10.5

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from flight_helpers import VEHICLES, fly, make_sim, settle_time, take_off
+from flight_helpers import VEHICLES, fly, make_sim, period, settle_time, take_off
 from sitl.autopilot.modes import FlightMode, LandedState
 from sitl.physics.state import POS_D, POS_E, POS_N, VEL_D, YAW
 
@@ -16,7 +16,7 @@ def test_takeoff_to_10m_reaches_settles_without_overshoot():
     sim = make_sim()
     ap = sim.autopilots[0]
     assert ap.arm().accepted
-    sim.run_until(100_000)
+    sim.step(100)
     t0 = sim.t_s
     assert ap.takeoff(10.0).accepted
     assert ap.mode is FlightMode.TAKEOFF
@@ -103,7 +103,7 @@ def test_land_from_10m_soft_touchdown_disarms_rotors_stop():
     prev_vz = 0.0
     end = sim.t_us + 40_000_000
     while sim.t_us < end and touchdown_vz is None:
-        sim.control_tick()
+        period(sim)
         if sim.bodies.contact[0]:
             touchdown_vz = prev_vz
         prev_vz = sim.truth[0, VEL_D]

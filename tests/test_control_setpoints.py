@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from flight_helpers import fly, make_sim
+from flight_helpers import fly, make_sim, period
 from sitl.autopilot.setpoint import SetpointKind
 from sitl.physics.rotation import euler_to_quat
 from sitl.physics.state import OMEGA, POS_D, VEL, ROLL, YAW
@@ -63,7 +63,7 @@ def test_direct_rotor_speeds_are_clipped_to_limits():
     sim = _hovering()
     m = sim.models[0]
     sim.autopilots[0].set_direct(SetpointKind.ROTORS, rotor_speeds=(300.0, 400.0, 2000.0, -5.0))
-    sim.control_tick()
+    period(sim)
     np.testing.assert_array_equal(sim.bodies.rotor_speed_radps[0],
                                   (300.0, 400.0, m.max_speed_radps, 0.0))
 

@@ -91,12 +91,15 @@ def test_motor_failure_in_hover_falls_as_physics_says_and_reports_a_crash():
 
 def test_tilt_near_the_ground_is_a_crash_and_in_the_air_a_warning():
     # impact detection off: only the attitude check may fire
-    sim, v = _fly(2.0, FD_CRASH_VZ=0.0)
-    v.offboard(SetpointKind.ATTITUDE, q=euler_to_quat(math.radians(75.0), 0.0, 0.0), thrust=0.6)
+    # (a 75 deg attitude setpoint needs the tilt limit raised: offboard setpoints are clamped)
+    sim, v = _fly(2.0, FD_CRASH_VZ=0.0, MPC_TILTMAX_AIR=80.0)
+    q = euler_to_quat(math.radians(75.0), 0.0, 0.0)
+    v.offboard(SetpointKind.ATTITUDE, q=q, thrust=0.6)
     assert v.command(cmd.SetMode(FlightMode.OFFBOARD)).accepted
     texts = []
     t0 = sim.t_s
     while v.armed and sim.t_s - t0 < 3.0:
+        v.offboard(SetpointKind.ATTITUDE, q=q, thrust=0.6)   # a 20 Hz stream
         sim.run_for(0.05)
         texts += _texts(v)
     assert "Critical failure detected: attitude" in texts   # beyond FD_FAIL_R above 1 m

@@ -355,11 +355,13 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser, beacon) -> i
         every = 1 if args.truth_rate is None else max(
             1, round(1e6 / args.truth_rate / sim.physics_dt_us))
         truth = TruthLog(args.truth_log, sim, [i + 1 for i in runtime.instances], every)
-        runtime.step_hooks.append(truth.record)
+        runtime.add_step_hook(truth.record)
         closers.append(truth.close)
+        from sitl.engine.loop import HookOrder
         from sitl.output.logfile import LogAlarm
 
-        runtime.tick_hooks.append(LogAlarm([(truth.file, range(sim.n))], runtime.links))
+        runtime.add_tick_hook(LogAlarm([(truth.file, range(sim.n))], runtime.engine.ports,
+                                       runtime.heard), HookOrder.LOGS)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: runtime.stop())
     for line in lines:

@@ -6,7 +6,6 @@ import dataclasses
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from queue import SimpleQueue
 
 from sitl.config.loader import Scenario
 from sitl.config.schema import HomeConfig
@@ -23,7 +22,7 @@ from sitl.engine.build import (
 )
 from sitl.engine.clock import ClockKind
 from sitl.engine.clock_control import ClockControl
-from sitl.engine.commands import execute
+from sitl.engine.loop import Engine, HookOrder
 from sitl.app.runtime import Runtime
 
 __all__ = ["LinkPorts", "RunOptions", "build_runtime", "default_vehicle"]
@@ -94,8 +93,9 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
     settings = RunSettings.of(scenario, home=options.home, ground=True)
     warm_up_kernels(members[0].vehicle, settings)   # before "ready": no stall at the first tick
     sim = build_fleet(members, settings, scenario.config.params if scenario else None)
+    engine = Engine.of(sim, scenario, [m.instance for m in members])
     wall_epoch_us = int(time.time() * 1e6)
-    inbox: SimpleQueue = SimpleQueue()
+    inbox = engine.inbox
     p = options.ports
     links: list[MavlinkLink] = []
     lines: list[str] = []
@@ -111,15 +111,15 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
             tlogs.append((tlog, k))
         api_remote = (p.host, p.api_remote_base + i)
         api = udp((p.host, p.api_local_base + i), api_remote)
-        links.append(MavlinkLink(api, "api", k, sysid, LinkProfile.ONBOARD, ctx, inbox, execute,
-                                 tlog, signing_key=options.signing_key))
+        links.append(MavlinkLink(api, "api", k, sysid, LinkProfile.ONBOARD, ctx, inbox,
+                                 engine.ports[k], tlog, signing_key=options.signing_key))
         desc = [f"API udp {api.local[0]}:{api.local[1]} -> {api_remote[0]}:{api_remote[1]} "
                 f"(MAVSDK udpin://0.0.0.0:{api_remote[1]})"]
         if options.gcs_link:
             gcs_remote = (p.host, p.gcs_remote)
             gcs = udp((p.host, p.gcs_local_base + i), gcs_remote)
             links.append(MavlinkLink(gcs, "gcs", k, sysid, LinkProfile.NORMAL, ctx, inbox,
-                                     execute, tlog, signing_key=options.signing_key))
+                                     engine.ports[k], tlog, signing_key=options.signing_key))
             desc.append(f"GCS udp {gcs.local[0]}:{gcs.local[1]} -> {gcs_remote[0]}:"
                         f"{gcs_remote[1]} (QGroundControl, pymavlink udpin:0.0.0.0:"
                         f"{gcs_remote[1]})")
@@ -127,7 +127,8 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
             spec_i = dataclasses.replace(spec, port=spec.port + i)
             ep = open_endpoint(spec_i)
             links.append(MavlinkLink(ep, spec_i.describe(), k, sysid, LinkProfile.NORMAL, ctx,
-                                     inbox, execute, tlog, signing_key=options.signing_key))
+                                     inbox, engine.ports[k], tlog,
+                                     signing_key=options.signing_key))
             desc.append(f"{spec_i.describe()} (local {ep.local[0]}:{ep.local[1]})")
         if options.signing_key is not None:
             desc.append("MAVLink 2 signing on")
@@ -139,15 +140,10 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
         lines.append(f"sitl: warning: an API link sends to {p.gcs_remote}, the GCS port; choose "
                      "another --api-port-base or --gcs-port")
     clock = ClockControl(_clock_kind(options), options.speed_factor, sim.physics_dt_us)
-    timeline = scenario.config.setpoints if scenario is not None else []
-    disturbances = scenario.config.disturbances if scenario is not None else []
-    runtime = Runtime(sim, links, clock, inbox, instances=[m.instance for m in members],
-                      timeline=timeline, disturbances=disturbances,
-                      faults=scenario.config.faults if scenario is not None else (),
-                      wind=scenario.config.wind if scenario is not None else None,
-                      seed=scenario.config.seed if scenario is not None else 0,
+    runtime = Runtime(engine, links, clock, instances=[m.instance for m in members],
                       end_us=None if options.duration_s is None
                       else int(round(options.duration_s * 1e6)))
     if tlogs:   # a tlog that cannot be written is told to the vehicle's clients once
-        runtime.tick_hooks.append(LogAlarm([(t.file, [k]) for t, k in tlogs], links))
+        runtime.add_tick_hook(LogAlarm([(t.file, [k]) for t, k in tlogs], engine.ports,
+                                       runtime.heard), HookOrder.LOGS)
     return runtime, lines

@@ -114,12 +114,10 @@ class ZenohRun:
     def attach(self, runtime, rate_hz: float) -> list[str]:
         """Publish the runtime's vehicles; a worker also takes its clock from the world."""
         from sitl.links.zenoh.bus import VehicleBus
-        from sitl.engine.commands import execute
 
         ids = [i + 1 for i in runtime.instances]
-        self.bus = VehicleBus(self.session, self.world, runtime.sim, ids, runtime.inbox,
-                              execute, rate_hz)
-        self.bus.attach(runtime, publish_now=self.joined is None)
+        self.bus = VehicleBus(self.session, self.world, runtime.engine, ids, rate_hz)
+        self.bus.attach(publish_now=self.joined is None)
         runtime.world = self.bus.world_view   # other vehicles' states, by id
         lines = [f"sitl: zenoh world {self.world}: vehicles {ids[0]}..{ids[-1]} on "
                  f"sitl/{self.world}/vehicle/<id>/state at "
@@ -127,9 +125,11 @@ class ZenohRun:
         if self.joined is not None:
             from sitl.world.worker import WorkerClock
 
+            from sitl.engine.loop import HookOrder
+
             self.worker = WorkerClock(self.session, self.world, self.joined, runtime.clock,
-                                      runtime.sim, runtime.inbox)
-            runtime.tick_hooks.append(self.worker.on_tick)
+                                      runtime.engine)
+            runtime.add_tick_hook(self.worker.on_tick, HookOrder.WORLD)
             lines.append(f"sitl: worker {self.joined.worker} of world {self.world} "
                          f"({self.joined.mode}, joined at t = {self.joined.t_us * 1e-6:.3f} s)")
         return lines

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from sitl.autopilot.modes import FlightMode
 
@@ -84,5 +84,50 @@ class InjectFailure:
     value: float | None = None
 
 
+@dataclass(frozen=True)
+class Hold:
+    """Stop where you are and hold (a scenario's "hold": re-enters Hold even when in it)."""
+
+
+@dataclass(frozen=True)
+class Direct:
+    """Track a raw setpoint in Offboard without a stream (a scenario's position, velocity,
+    attitude, rates or rotors entry): kind is a SetpointKind, fields the keyword arguments of
+    sitl.autopilot.setpoint.setpoint_row (pos, vel, acc, yaw, yaw_rate, q, rates, thrust,
+    rotor_speeds)."""
+
+    kind: object
+    fields: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class SetParam:
+    """PARAM_SET: checked against the parameter's type and range."""
+
+    name: str
+    value: float
+
+
+@dataclass(frozen=True)
+class ResetParams:
+    """MAV_CMD_PREFLIGHT_STORAGE param1 = 2: every parameter back to its default (not when
+    armed; MAV_SYS_ID is kept)."""
+
+
+@dataclass(frozen=True)
+class SetMissionCurrent:
+    """MAV_CMD_DO_SET_MISSION_CURRENT / MISSION_SET_CURRENT."""
+
+    seq: int
+
+
+@dataclass(frozen=True)
+class StartMission:
+    """MAV_CMD_MISSION_START: Mission mode, from item `first` when it is a later one."""
+
+    first: int = 0
+
+
 Command = (Arm | Disarm | Takeoff | Land | ReturnToLaunch | SetMode | Reposition | ChangeSpeed |
-           SetHome | Reboot | Terminate | InjectFailure)
+           SetHome | Reboot | Terminate | InjectFailure | Hold | Direct | SetParam | ResetParams |
+           SetMissionCurrent | StartMission)

@@ -16,8 +16,8 @@ from sitl.physics.rotation import quat_to_euler
 from sitl.engine.build import build_simulation
 from sitl.engine.clock import Pacer
 from sitl.engine.openloop import CSV_COLUMNS, state_row
+from sitl.engine.loop import Engine, HookOrder
 from sitl.engine.simulation import Simulation
-from sitl.engine.timeline import Timeline
 
 MODE_CODES = {m: k for k, m in enumerate(FlightMode)}
 
@@ -75,17 +75,19 @@ def run_closed_loop(scenario: Scenario, integrator: Integrator | None = None,
             record(s)
 
     record(sim)
-    timeline = Timeline(cfg.setpoints, cfg.disturbances, [0], cfg.faults, cfg.wind, cfg.seed)
+    engine = Engine.of(sim, scenario, [0])
     events: list[tuple[float, str]] = []
-    notices = sim.outboxes[0].reader()
+    notices = engine.ports[0].notices()
     end_us = n_steps * sim.physics_dt_us
-    while sim.t_us < end_us:
-        timeline.apply(sim)
-        sim.control_tick(hook)
+
+    def on_tick(s: Simulation) -> None:
         if pacer is not None:
-            pacer.wait(sim.t_us)
+            pacer.wait(s.t_us)
         if progress is not None:
-            progress(sim.t_us / end_us)
-        for notice in notices.notices():
-            events.append((sim.t_s, notice.text))
+            progress(s.t_us / end_us)
+        events.extend((s.t_s, notice.text) for notice in notices.notices())
+
+    engine.add_step_hook(hook)
+    engine.add_tick_hook(on_tick, HookOrder.PACE)
+    engine.run_until(end_us)
     return ClosedLoopResult(columns, rows[:k], events)

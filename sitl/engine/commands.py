@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from sitl.autopilot import commands as c
-from sitl.autopilot.modes import CommandResult, Refusal
+from sitl.autopilot.modes import CommandResult, FlightMode, Refusal
+from sitl.autopilot.parameters import ParamError
 from sitl.engine.faults import inject_failure
 from sitl.engine.simulation import Simulation
 
@@ -46,4 +47,33 @@ def execute(sim: Simulation, i: int, cmd: c.Command) -> CommandResult:
                                   "Failure injection disabled: set SYS_FAILURE_EN 1")
             res = inject_failure(sim, i, unit, ftype, inst, value)
             return res if res.accepted else ap._refuse(res.refusal or Refusal.DENIED, res.reason)
+        case c.Hold():
+            return ap.hold()
+        case c.Direct(kind=kind, fields=fields):
+            return ap.set_direct(kind, **fields)
+        case c.SetParam(name=name, value=value):
+            return _set_param(sim, i, name, value)
+        case c.ResetParams():
+            if ap.armed:
+                return ap._refuse(Refusal.DENIED, "Parameter reset denied: vehicle armed")
+            sim.params[i].reset(keep=("MAV_SYS_ID",))
+            return CommandResult.ok()
+        case c.SetMissionCurrent(seq=seq):
+            return ap.set_mission_current(seq)
+        case c.StartMission(first=first):
+            if ap.plan.items[0] and 0 < first < len(ap.plan.items[0]):
+                ap.set_mission_current(first)
+            return ap.set_mode(FlightMode.MISSION)
     return CommandResult.refuse(Refusal.UNSUPPORTED, f"unsupported command {cmd!r}")
+
+
+def _set_param(sim: Simulation, i: int, name: str, value: float) -> CommandResult:
+    params = sim.params[i]
+    ap = sim.autopilots[i]
+    if name not in params:
+        return ap._refuse(Refusal.DENIED, f"Param set denied: unknown parameter {name}")
+    try:
+        params.set(name, value)
+    except ParamError as exc:
+        return ap._refuse(Refusal.DENIED, str(exc))
+    return CommandResult.ok()

@@ -29,7 +29,6 @@ from sitl.sensors.faults import FailureType
 from sitl.sensors.geo import ned_to_geodetic
 from sitl.sensors.suite import SensorSuite
 from sitl.engine.snapshot import VehicleSnapshot
-from sitl.engine.clock import Pacer
 
 # A callback run once per physics step (for per-step logs); it receives the simulation.
 StepHook = Callable[["Simulation"], None]
@@ -175,11 +174,6 @@ class Simulation:
         """The true state (N, STATE_DIM); read-only by convention."""
         return self.bodies.state
 
-    def control_tick(self, step_hook: StepHook | None = None) -> None:
-        """Finish the current control period (a whole one when aligned): sense, estimate,
-        decide, control, then its physics steps."""
-        self.step(self.control_div - self._phase, step_hook)
-
     def step(self, n: int = 1, step_hook: StepHook | None = None) -> None:
         """Advance exactly n physics steps; the control phase runs at each period boundary."""
         dt_s = self.physics_dt_us * 1e-6
@@ -271,13 +265,3 @@ class Simulation:
             ap.landed_state, ap.can_arm, home_ned.copy(), lat, lon, alt, volt[i], amps[i],
             used[i], remaining[i], m.battery_cells,
             m.max_thrust_n, ap.mission_seq, len(ap.plan.items[0]), int(ap.mission_state))
-
-    def run_until(self, t_us: int, step_hook: StepHook | None = None,
-                  pacer: Pacer | None = None) -> None:
-        """Advance physics steps until sim time reaches t_us (paced per control period if a
-        pacer is given)."""
-        while self.t_us < t_us:
-            left = -(-(t_us - self.t_us) // self.physics_dt_us)
-            self.step(min(left, self.control_div - self._phase), step_hook)
-            if pacer is not None:
-                pacer.wait(self.t_us)

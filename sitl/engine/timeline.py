@@ -7,50 +7,55 @@ paced or in lockstep."""
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from sitl.autopilot import commands as c
 from sitl.autopilot.setpoint import SetpointKind
-from sitl.autopilot.modes import Notice, Severity
 from sitl.config.schema import DisturbanceConfig, FaultConfig, SetpointConfig, WindConfig
 from sitl.physics.rotation import euler_to_quat
 from sitl.physics.state import QUAT, VEL
 from sitl.physics.wind import WindModel, drag_force_ned
 from sitl.sensors.faults import FailureType, FailureUnit
 from sitl.sensors.suite import body_from_ned
-from sitl.engine.faults import inject_failure
 from sitl.engine.simulation import Simulation
+
+if TYPE_CHECKING:
+    from sitl.engine.port import VehiclePort
 
 T_EPS_S = 1e-9
 
 
-def apply_setpoint(sim: Simulation, i: int, sp: SetpointConfig) -> None:
-    """Hand one timeline entry to vehicle i's autopilot."""
-    ap = sim.autopilots[i]
+def setpoint_command(sp: SetpointConfig) -> c.Command:
+    """The typed command of one timeline entry (what a client would send for it)."""
     kind = sp.kind
     if kind == "arm":
-        ap.arm()
-    elif kind == "disarm":
-        ap.disarm()
-    elif kind == "takeoff":
-        ap.takeoff(sp.altitude)
-    elif kind == "hold":
-        ap.hold()
-    elif kind == "land":
-        ap.land()
-    elif kind == "goto":
-        ap.goto(sp.position, sp.speed, sp.yaw)
-    elif kind in ("position", "velocity", "acceleration"):
-        ap.set_direct(SetpointKind.TRAJECTORY, pos=sp.position, vel=sp.velocity,
-                      acc=sp.acceleration, yaw=sp.yaw, yaw_rate=sp.yaw_rate)
-    elif kind == "attitude":
+        return c.Arm()
+    if kind == "disarm":
+        return c.Disarm()
+    if kind == "takeoff":
+        return c.Takeoff(sp.altitude)
+    if kind == "hold":
+        return c.Hold()
+    if kind == "land":
+        return c.Land()
+    if kind == "goto":
+        assert sp.position is not None
+        n, e, d = sp.position
+        return c.Reposition(n, e, d, sp.speed, sp.yaw)
+    if kind in ("position", "velocity", "acceleration"):
+        return c.Direct(SetpointKind.TRAJECTORY, dict(
+            pos=sp.position, vel=sp.velocity, acc=sp.acceleration, yaw=sp.yaw,
+            yaw_rate=sp.yaw_rate))
+    if kind == "attitude":
         assert sp.euler is not None
-        ap.set_direct(SetpointKind.ATTITUDE, q=euler_to_quat(*sp.euler), thrust=sp.thrust,
-                      yaw_rate=sp.yaw_rate)
-    elif kind == "rates":
-        ap.set_direct(SetpointKind.RATES, rates=sp.rates, thrust=sp.thrust)
-    elif kind == "rotors":
-        ap.set_direct(SetpointKind.ROTORS, rotor_speeds=sp.rotor_speeds)
+        return c.Direct(SetpointKind.ATTITUDE, dict(q=euler_to_quat(*sp.euler),
+                                                    thrust=sp.thrust, yaw_rate=sp.yaw_rate))
+    if kind == "rates":
+        return c.Direct(SetpointKind.RATES, dict(rates=sp.rates, thrust=sp.thrust))
+    assert kind == "rotors"
+    return c.Direct(SetpointKind.ROTORS, dict(rotor_speeds=sp.rotor_speeds))
 
 
 FAULT_UNITS = {"gyro": FailureUnit.SENSOR_GYRO, "accel": FailureUnit.SENSOR_ACCEL,
@@ -59,12 +64,12 @@ FAULT_UNITS = {"gyro": FailureUnit.SENSOR_GYRO, "accel": FailureUnit.SENSOR_ACCE
                "motor": FailureUnit.SYSTEM_MOTOR}
 
 
-def apply_fault(sim: Simulation, i: int, f: FaultConfig) -> None:
-    """Inject one [[faults]] entry into vehicle i (a refusal becomes a STATUSTEXT)."""
-    res = inject_failure(sim, i, FAULT_UNITS[f.target], FailureType[f.kind.upper()],
-                         f.instance, f.value)
+def apply_fault(port: "VehiclePort", f: FaultConfig) -> None:
+    """Inject one [[faults]] entry through the vehicle's port (a refusal is told)."""
+    res = port.inject_failure(FAULT_UNITS[f.target], FailureType[f.kind.upper()], f.instance,
+                              f.value)
     if not res.accepted:
-        sim.autopilots[i].outbox.post(Notice(Severity.WARNING, res.reason))
+        port.refuse(res)
 
 
 class Timeline:
@@ -98,24 +103,26 @@ class Timeline:
             self.extra_moment_frd_nm[i] = moment_frd_nm
         self._forces_on = True
 
-    def apply(self, sim: Simulation) -> None:
-        """Call at a control-period boundary, before the control tick."""
+    def apply(self, sim: Simulation, ports: Sequence["VehiclePort"]) -> None:
+        """Call at a control-period boundary, before the control tick; entries reach their
+        vehicles through the ports, as a client's commands would."""
         t = sim.t_s
         while self._next < len(self._entries) and self._entries[self._next].t <= t + T_EPS_S:
             sp = self._entries[self._next]
             self._next += 1
+            cmd = setpoint_command(sp)
             if sp.vehicle is None:
-                for i in range(sim.n):
-                    apply_setpoint(sim, i, sp)
+                for port in ports:
+                    port.command(cmd)
             elif sp.vehicle in self._index:
-                apply_setpoint(sim, self._index[sp.vehicle], sp)
+                ports[self._index[sp.vehicle]].command(cmd)
         while self._next_fault < len(self._faults) and \
                 self._faults[self._next_fault].t <= t + T_EPS_S:
             f = self._faults[self._next_fault]
             self._next_fault += 1
             for i in (range(sim.n) if f.vehicle is None else
                       ([self._index[f.vehicle]] if f.vehicle in self._index else [])):
-                apply_fault(sim, i, f)
+                apply_fault(ports[i], f)
         if self._forces_on:
             self._apply_forces(sim, t)
 

@@ -19,11 +19,10 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from sitl.autopilot.modes import Notice, Severity
+from sitl.autopilot.modes import Severity
 
 if TYPE_CHECKING:
-    from sitl.links.mavlink.link import MavlinkLink
-    from sitl.engine.simulation import Simulation
+    from sitl.engine.port import VehiclePort
 
 FLUSH_PERIOD_S = 0.5   # the flusher's period: data reaches the file within about this
 
@@ -147,12 +146,14 @@ class LogAlarm:
     failure at start-up would otherwise go out before anyone listens)."""
 
     def __init__(self, watched: Sequence[tuple[LogFile, Sequence[int]]],
-                 links: Sequence[MavlinkLink] = ()) -> None:
+                 ports: Sequence[VehiclePort],
+                 heard: Callable[[int], bool] = lambda k: True) -> None:
         self._watched = [(f, list(vehicles)) for f, vehicles in watched]
-        self._ctx = {link.vehicle: link.ctx for link in links}
+        self._ports = ports
+        self._heard = heard     # has a client spoken to vehicle k yet?
         self._seen = 0
 
-    def __call__(self, sim: Simulation) -> None:
+    def __call__(self, sim: object) -> None:
         if LogFile.failures == self._seen:
             return   # the usual case: one integer compare per control tick
         pending = False
@@ -160,12 +161,11 @@ class LogAlarm:
             if f.error is None or not vehicles:
                 continue
             for k in list(vehicles):
-                ctx = self._ctx.get(k)
-                if ctx is not None and ctx.rx_total == 0:
+                if not self._heard(k):
                     pending = True   # nobody to tell yet
                     continue
                 vehicles.remove(k)
-                sim.autopilots[k].outbox.post(Notice(Severity.CRITICAL, f.notice_text()))
+                self._ports[k].notify(f.notice_text(), Severity.CRITICAL)
         if not pending:
             self._seen = LogFile.failures
 

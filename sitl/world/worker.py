@@ -11,6 +11,7 @@ import zenoh
 
 from sitl.links.zenoh import keys
 from sitl.engine.clock_control import ClockControl
+from sitl.engine.loop import Engine
 from sitl.engine.simulation import Simulation
 from sitl.world import protocol as pr
 
@@ -48,12 +49,13 @@ class WorkerClock:
     (a joining worker starts at the world time of its first step)."""
 
     def __init__(self, session: zenoh.Session, world: str, joined: Joined,
-                 clock: ClockControl, sim: Simulation, inbox) -> None:
+                 clock: ClockControl, engine: Engine) -> None:
+        sim = engine.sim
         if sim.control_dt_us != joined.control_dt_us:
             raise ValueError(f"world control period is {joined.control_dt_us} us, this "
                              f"vehicle's is {sim.control_dt_us} us (set [run] control_rate)")
         self.world, self.worker = world, joined.worker
-        self.clock, self.sim, self.inbox = clock, sim, inbox
+        self.clock, self.engine, self.sim, self.inbox = clock, engine, sim, engine.inbox
         self.control_dt_us = joined.control_dt_us
         self._started = False
         self._base = (0, 0)          # (world t_us, physics steps) when we started
@@ -85,11 +87,14 @@ class WorkerClock:
             self.clock.allow_steps(self._steps_at(t_us))   # wakes the simulation thread
 
     # ---------------------------------------------------------------- simulation thread
-    def handle(self, msg: tuple[int, int], sim: Simulation) -> None:
+    name = "world clock"
+
+    def handle(self, msg: tuple[int, int]) -> None:
         """The first step request: join at the world time that step starts from."""
         seq, t_us = msg
+        sim = self.sim
         if not self._started:
-            sim.t_us = max(0, t_us - self.control_dt_us)
+            self.engine.start_at(max(0, t_us - self.control_dt_us))
             self.clock.start(sim.t_us, sim.physics_steps)
             self._base = (sim.t_us, sim.physics_steps)
             self._started = True

@@ -13,6 +13,8 @@ from sitl.config.loader import load_vehicle
 from sitl.config.schema import SensorNoiseConfig
 from sitl.physics.bodies import Integrator
 from sitl.physics.model import build_vehicle_model
+from sitl.autopilot.commands import Arm, Reposition, Takeoff
+from sitl.engine.loop import Engine
 from sitl.engine.simulation import InitialState, Simulation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -27,15 +29,16 @@ def ratio(integrator: Integrator, noise: bool) -> float:
     model = build_vehicle_model(load_vehicle(ROOT / "configs" / "vehicles" / "seed_x.toml"))
     sim = Simulation([model], [Parameters()], [InitialState()], integrator=integrator,
                      noise=SensorNoiseConfig(noise=noise), seed=1)
-    ap = sim.autopilots[0]
-    ap.arm()
-    sim.run_until(100_000)  # also compiles / loads the kernels before timing
-    ap.takeoff(10.0)
+    engine = Engine(sim)
+    port = engine.ports[0]
+    port.command(Arm())
+    engine.run_until(100_000)  # also compiles / loads the kernels before timing
+    port.command(Takeoff(10.0))
     t0_us = sim.t_us
     start = time.perf_counter()
-    sim.run_until(t0_us + 8_000_000)
-    ap.goto((20.0, 10.0, -10.0))
-    sim.run_until(t0_us + int(SIM_S * 1e6))
+    engine.run_until(t0_us + 8_000_000)
+    port.command(Reposition(20.0, 10.0, -10.0))
+    engine.run_until(t0_us + int(SIM_S * 1e6))
     wall = time.perf_counter() - start
     return (sim.t_us - t0_us) * 1e-6 / wall
 

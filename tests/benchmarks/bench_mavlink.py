@@ -50,7 +50,7 @@ def free_run_with_links(seconds: float) -> tuple[float, int]:
     time.sleep(0.5)
     runtime, _ = build_runtime(RunOptions(free_run=True, ports=LinkPorts(api, api_local, gcs,
                                                                         gcs_local)))
-    runtime.sim.run_until(100_000)  # load the compiled kernels before timing
+    runtime.engine.run_until(100_000)  # load the compiled kernels before timing
     t0_us = runtime.sim.t_us
     timer = threading.Timer(seconds, runtime.stop)
     start = time.perf_counter()

@@ -97,7 +97,7 @@ def links_ratio(n: int, wall_s: float = WALL_S, profile: cProfile.Profile | None
     try:
         if drain.stdout.readline().strip() != "ready":
             raise RuntimeError("the draining client did not start")
-        runtime.sim.run_until(100_000)   # compiles / loads the kernels before timing
+        runtime.engine.run_until(100_000)   # compiles / loads the kernels before timing
         t0_us = runtime.sim.t_us
         tx0 = sum(link.stats["tx"] for link in runtime.links)
         timer = threading.Timer(wall_s, runtime.stop)
@@ -126,20 +126,21 @@ def hover_scenario():
 
 
 def headless_fleet(n: int, scenario):
-    """(Simulation of n vehicles hovering armed at 5 m, note), through sitl.api.Sim."""
+    """(Engine of n vehicles hovering armed at 5 m, note), through sitl.api.Sim."""
     from sitl.api import Sim
 
-    return Sim(scenario, count=n).simulation, ""
+    return Sim(scenario, count=n).engine, ""
 
 
 def headless_ratio(n: int, scenario, wall_s: float = WALL_S) -> tuple[float, str]:
-    sim, note = headless_fleet(n, scenario)
+    engine, note = headless_fleet(n, scenario)
+    sim = engine.sim
     assert sim.physics_dt_us == 1000 and sim.control_div == 4   # 1 kHz / 250 Hz
-    sim.run_until(sim.t_us + 100_000)
+    engine.run_until(sim.t_us + 100_000)
     t0_us = sim.t_us
     start = time.perf_counter()
     while time.perf_counter() - start < wall_s:
-        sim.run_until(sim.t_us + 20_000)
+        engine.run_until(sim.t_us + 20_000)
     wall = time.perf_counter() - start
     from sitl.physics.state import POS
 
@@ -197,11 +198,11 @@ def _rss_mb() -> float:
 def _build_and_step(kind: str, n: int) -> object:
     """n vehicles of kind, built and stepped (links: also run for 0.3 s wall); kept alive."""
     if kind == "headless":
-        sim, _ = headless_fleet(n, hover_scenario())
-        sim.run_until(sim.t_us + 200_000)
-        return sim
+        engine, _ = headless_fleet(n, hover_scenario())
+        engine.run_until(engine.sim.t_us + 200_000)
+        return engine
     runtime, _ = _links_runtime(n)
-    runtime.sim.run_until(100_000)
+    runtime.engine.run_until(100_000)
     threading.Timer(0.3, runtime.stop).start()
     runtime.run()
     runtime.close()

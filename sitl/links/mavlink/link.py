@@ -13,28 +13,24 @@ import time
 import zlib
 from collections.abc import Callable
 from queue import SimpleQueue
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from pymavlink.dialects.v20 import common as mav
 
 from sitl.autopilot import commands as cmds
-from sitl.autopilot.modes import CommandResult, FlightMode, Notice, Refusal, Severity
-from sitl.autopilot.parameters import ParamError, ParamType
-from sitl.links.mavlink import px4
-from sitl.links.mavlink.codec import Encoder
+from sitl.autopilot.modes import CommandResult, FlightMode, Notice, Refusal
+from sitl.autopilot.parameters import ParamType
 from sitl.engine import limits
-from sitl.links.mavlink import guard, signing
+from sitl.engine.port import VehiclePort
+from sitl.engine.snapshot import VehicleSnapshot
+from sitl.links.mavlink import guard, px4, signing
+from sitl.links.mavlink.codec import Encoder
 from sitl.links.mavlink.endpoints import Endpoint, UdpEndpoint
 from sitl.links.mavlink.messages import BUILDERS, DEFAULT_RATES_HZ, LinkContext, LinkProfile, heartbeat
 from sitl.links.mavlink.missions import MissionService
-from sitl.engine.offboard import OffboardWatch
 from sitl.links.mavlink.offboard import decode_attitude, decode_global, decode_local
 from sitl.links.mavlink.params import MAV_TYPE, ParamTable, decode_value
 from sitl.sensors.geo import geodetic_to_ned
-from sitl.engine.snapshot import VehicleSnapshot
-
-if TYPE_CHECKING:
-    from sitl.engine.simulation import Simulation
 
 HEARTBEAT_PERIOD_S = 1.0
 MAX_DATAGRAM = 1400          # bytes; MAVSDK reads datagrams into a 2048-byte buffer
@@ -48,7 +44,6 @@ RESULT = {None: mav.MAV_RESULT_ACCEPTED,
           Refusal.TEMPORARILY_REJECTED: mav.MAV_RESULT_TEMPORARILY_REJECTED,
           Refusal.DENIED: mav.MAV_RESULT_DENIED, Refusal.UNSUPPORTED: mav.MAV_RESULT_UNSUPPORTED}
 
-Execute = Callable[["Simulation", int, cmds.Command], CommandResult]
 
 
 def _int(v: float, default: int = -1) -> int:
@@ -65,7 +60,7 @@ class MavlinkLink:
 
     def __init__(self, endpoint: Endpoint, name: str, vehicle: int, sysid: int,
                  profile: LinkProfile, ctx: LinkContext, inbox: SimpleQueue,
-                 execute: Execute, tlog: Any | None = None,
+                 port: VehiclePort, tlog: Any | None = None,
                  signing_key: bytes | None = None) -> None:
         self.endpoint = endpoint
         self.name = name
@@ -74,7 +69,7 @@ class MavlinkLink:
         self.profile = profile
         self.ctx = ctx
         self.inbox = inbox
-        self.execute = execute
+        self.port = port
         self.tlog = tlog
         self._lock = threading.Lock()
         self._mav = Encoder(sysid, 1)
@@ -90,13 +85,10 @@ class MavlinkLink:
         self.params_table: ParamTable | None = None
         self.missions = MissionService(self.send)
         self.missions.on_refused = self._refused
-        self.offboard = OffboardWatch()
-        self._offboard_complaints: set[str] = set()
         self.stats = guard.new_counters()
         self.signing_key = signing_key
         if signing_key is not None:
             signing.enable_outgoing(self._mav, signing_key, zlib.crc32(name.encode()))
-        self._clamp_told: set[str] = set()
         self._refusal_told: set[str] = set()
         self._text_window = (0.0, 0)          # (second started, texts sent in it)
         self._reported: tuple[int, ...] = ()
@@ -300,33 +292,33 @@ class MavlinkLink:
         return ok
 
     # --------------------------------------------------------------- acting (sim thread)
-    def handle(self, msg: mav.MAVLink_message, sim: "Simulation") -> None:
+    def handle(self, msg: mav.MAVLink_message) -> None:
         """Act on one received message (simulation thread)."""
         kind = msg.get_type()
         if kind == "HEARTBEAT":
             if msg.type == mav.MAV_TYPE_GCS:  # (PX4's GCS link loss counts only these)
-                sim.autopilots[self.vehicle].gcs_heartbeat(sim.t_s, time.monotonic())
+                self.port.gcs_heartbeat(time.monotonic())
         elif kind in ("COMMAND_LONG", "COMMAND_INT"):
             if self._for_us(msg.target_system, msg.target_component):
-                self._command(msg, sim)
+                self._command(msg)
         elif kind == "SET_MODE":
             if self._for_us(msg.target_system):
                 main, sub = (msg.custom_mode >> 16) & 0xFF, (msg.custom_mode >> 24) & 0xFF
-                self._run(sim, self._mode_command(float(msg.base_mode), main, sub))
+                self._run(self._mode_command(float(msg.base_mode), main, sub))
         elif kind in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
             if self._for_us(msg.target_system, msg.target_component):
-                self._param(msg, sim)
+                self._param(msg)
         elif kind.startswith("MISSION_") and kind not in ("MISSION_ACK", "MISSION_CURRENT",
                                                           "MISSION_ITEM_REACHED"):
             if self._for_us(msg.target_system, msg.target_component):
-                self.missions.handle(msg, sim.autopilots[self.vehicle])
+                self.missions.handle(msg, self.port)
         elif kind in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT",
                       "SET_ATTITUDE_TARGET"):
             if self._for_us(msg.target_system, msg.target_component):
-                self._setpoint(msg, sim)
+                self._setpoint(msg)
 
-    def _setpoint(self, msg: mav.MAVLink_message, sim: "Simulation") -> None:
-        snap = self.last_snapshot or sim.snapshot(self.vehicle)
+    def _setpoint(self, msg: mav.MAVLink_message) -> None:
+        snap = self.last_snapshot or self.port.snapshot()
         kind = msg.get_type()
         if kind == "SET_POSITION_TARGET_LOCAL_NED":
             row = decode_local(msg, snap)
@@ -335,34 +327,19 @@ class MavlinkLink:
                                             self.ctx.home_alt_m))
         else:
             row = decode_attitude(msg)
-        ap = sim.autopilots[self.vehicle]
         if isinstance(row, str):
-            self.stats["rx_refused"] += 1
-            self.ctx.rx_refused += 1
-            if row not in self._offboard_complaints:  # say it once, not 20 times a second
-                self._offboard_complaints.add(row)
-                ap.outbox.post(Notice(Severity.WARNING, f"Offboard {kind} ignored: {row}"))
+            self._refused()
+            self.port.offboard_ignored(f"Offboard {kind} ignored: {row}")
             return
-        clamped = limits.clamp_setpoint(row, ap.params)
-        if clamped:
+        if self.port.offboard(row, self.name):   # something was clamped
             self.stats["sp_clamped"] += 1
             self.ctx.sp_clamped += 1
-            for what in clamped:
-                if what not in self._clamp_told:   # the first time per kind
-                    self._clamp_told.add(what)
-                    ap.outbox.post(Notice(Severity.WARNING,
-                                            f"Offboard setpoint clamped: {what}"))
-        self.offboard.seen()
-        ap.offboard_setpoint(row)
-        # judge the stream now: a mode switch queued right behind this setpoint must see it
-        alive, start_ok = self.offboard.state(ap.params["COM_OF_LOSS_T"])
-        ap.set_offboard_signal(ap.offboard_alive or alive, ap.offboard_start_ok or start_ok)
 
     def _ack(self, msg: mav.MAVLink_message, result: int) -> None:
         self.send(mav.MAVLink_command_ack_message(msg.command, result, 0, 0,
                                                   msg.get_srcSystem(), msg.get_srcComponent()))
 
-    def _command(self, msg: mav.MAVLink_message, sim: "Simulation") -> None:
+    def _command(self, msg: mav.MAVLink_message) -> None:
         key = (msg.get_srcSystem(), msg.get_srcComponent(), msg.get_msgId(),
                bytes(msg.get_payload() or b""))
         now = time.monotonic()
@@ -373,30 +350,27 @@ class MavlinkLink:
                     len(recent_cmds) < RECENT_MAX:
                 break
             del recent_cmds[oldest]
-        ap = sim.autopilots[self.vehicle]
+        port = self.port
         recent = self._recent.get(key)
-        if recent is not None and recent[2] == (ap.armed, ap.mode) and \
+        if recent is not None and recent[2] == (port.armed, port.mode) and \
                 msg.command != mav.MAV_CMD_INJECT_FAILURE:  # faults: idempotent, may toggle
             # a retry (same bytes, nothing changed since): answer again, act once
             self._ack(msg, recent[1])
             return
-        result = self._command_result(msg, sim)
+        result = self._command_result(msg)
         if result != mav.MAV_RESULT_ACCEPTED:
             self.stats["rx_refused"] += 1
             self.ctx.rx_refused += 1
-        ap = sim.autopilots[self.vehicle]
         self._recent.pop(key, None)
-        self._recent[key] = (now, result, (ap.armed, ap.mode))
+        self._recent[key] = (now, result, (port.armed, port.mode))
         self._ack(msg, result)
-        self._after_ack(msg, sim, result)
+        self._after_ack(msg, result)
 
-    def _run(self, sim: "Simulation", cmd: cmds.Command | CommandResult) -> int:
+    def _run(self, cmd: cmds.Command | CommandResult) -> int:
         if isinstance(cmd, CommandResult):
-            res = cmd
-            if res.reason:
-                sim.autopilots[self.vehicle].outbox.post(Notice(Severity.WARNING, res.reason))
+            res = self.port.refuse(cmd)
         else:
-            res = self.execute(sim, self.vehicle, cmd)
+            res = self.port.command(cmd)
         return RESULT[res.refusal] if not res.accepted else mav.MAV_RESULT_ACCEPTED
 
     def _mode_command(self, base: float, main: int, sub: int) -> cmds.Command | CommandResult:
@@ -407,7 +381,7 @@ class MavlinkLink:
             return CommandResult.refuse(Refusal.TEMPORARILY_REJECTED, mode)
         return cmds.SetMode(mode)
 
-    def _command_result(self, msg: mav.MAVLink_message, sim: "Simulation") -> int:
+    def _command_result(self, msg: mav.MAVLink_message) -> int:
         c = msg.command
         p = [msg.param1, msg.param2, msg.param3, msg.param4]
         is_int = msg.get_type() == "COMMAND_INT"
@@ -422,47 +396,47 @@ class MavlinkLink:
         snap = self.last_snapshot
         if c == mav.MAV_CMD_COMPONENT_ARM_DISARM:
             force = abs(p[1] - 21196.0) < 0.5 if math.isfinite(p[1]) else False
-            return self._run(sim, cmds.Arm(force) if p[0] == p[0] and p[0] > 0.5 else cmds.Disarm(force))
+            return self._run(cmds.Arm(force) if p[0] == p[0] and p[0] > 0.5 else cmds.Disarm(force))
         if c == mav.MAV_CMD_DO_SET_MODE:
-            return self._run(sim, self._mode_command(p[0] if p[0] == p[0] else 0.0, _int(p[1]),
+            return self._run(self._mode_command(p[0] if p[0] == p[0] else 0.0, _int(p[1]),
                                                     _int(p[2], 0)))
         if c == mav.MAV_CMD_NAV_TAKEOFF:
             alt = None
             if z == z and snap is not None:
                 alt = float(z) - snap.home_alt_m
                 if not math.isfinite(alt) or alt <= 0.0:
-                    return self._run(sim, CommandResult.refuse(
+                    return self._run(CommandResult.refuse(
                         Refusal.DENIED, f"Takeoff denied: altitude {z:g} m AMSL is not above home"))
                 if alt > limits.MAX_ALTITUDE_M:
-                    return self._run(sim, CommandResult.refuse(
+                    return self._run(CommandResult.refuse(
                         Refusal.DENIED, f"Takeoff denied: {alt:.3g} m above home is too high"))
-            return self._run(sim, cmds.Takeoff(alt))
+            return self._run(cmds.Takeoff(alt))
         if c == mav.MAV_CMD_NAV_LAND:
-            return self._run(sim, cmds.Land())
+            return self._run(cmds.Land())
         if c == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            return self._run(sim, cmds.ReturnToLaunch())
+            return self._run(cmds.ReturnToLaunch())
         if c == mav.MAV_CMD_DO_REPOSITION:
             if not _int(p[1], 0) & 1:
                 return mav.MAV_RESULT_UNSUPPORTED  # PX4: needs MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
-            return self._run(sim, self._reposition(p, lat, lon, z, frame,
-                                                   sim.params[self.vehicle]["MPC_XY_VEL_MAX"]))
+            return self._run(self._reposition(p, lat, lon, z, frame,
+                                                   self.port.params["MPC_XY_VEL_MAX"]))
         if c == mav.MAV_CMD_DO_CHANGE_SPEED:
             if not (p[1] == p[1] and p[1] > 0):
                 return mav.MAV_RESULT_ACCEPTED  # -1 / NaN: no change
-            return self._run(sim, cmds.ChangeSpeed(float(p[1])))
+            return self._run(cmds.ChangeSpeed(float(p[1])))
         if c == mav.MAV_CMD_DO_SET_HOME:
             if (p[0] == p[0] and p[0] > 0.5) or lat is None or lon is None:
-                return self._run(sim, cmds.SetHome())
+                return self._run(cmds.SetHome())
             if not (math.isfinite(lat) and math.isfinite(lon) and abs(lat) <= 90
                     and abs(lon) <= 180):
-                return self._run(sim, CommandResult.refuse(Refusal.DENIED,
+                return self._run(CommandResult.refuse(Refusal.DENIED,
                                                            "Set home denied: bad coordinates"))
             n, e, d = self._to_ned(lat, lon, z, frame)
             problem = limits.position_problem(n, e, d)
             if problem is not None:
-                return self._run(sim, CommandResult.refuse(Refusal.DENIED,
+                return self._run(CommandResult.refuse(Refusal.DENIED,
                                                            f"Set home denied: {problem}"))
-            return self._run(sim, cmds.SetHome(n, e, d))
+            return self._run(cmds.SetHome(n, e, d))
         if c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
             return self._set_interval(_int(p[0]), p[1])
         if c == mav.MAV_CMD_REQUEST_MESSAGE:
@@ -470,43 +444,34 @@ class MavlinkLink:
         if c == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             return mav.MAV_RESULT_ACCEPTED
         if c == mav.MAV_CMD_MISSION_START:
-            ap = sim.autopilots[self.vehicle]
-            first = _int(p[0], 0)
-            if ap.plan.items[0] and 0 < first < len(ap.plan.items[0]):
-                ap.set_mission_current(first)
-            return self._run(sim, cmds.SetMode(FlightMode.MISSION))
+            return self._run(cmds.StartMission(_int(p[0], 0)))
         if c == mav.MAV_CMD_DO_SET_MISSION_CURRENT:
-            ap = sim.autopilots[self.vehicle]
-            res = ap.set_mission_current(_int(p[0]))
+            res = self.port.command(cmds.SetMissionCurrent(_int(p[0])))
             return mav.MAV_RESULT_ACCEPTED if res.accepted else mav.MAV_RESULT_DENIED
         if c == mav.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN:
             if _int(p[0]) == 1:
-                return self._run(sim, cmds.Reboot())
+                return self._run(cmds.Reboot())
             if _int(p[0], 0) == 0:
                 return mav.MAV_RESULT_ACCEPTED
-            return self._run(sim, CommandResult.refuse(
+            return self._run(CommandResult.refuse(
                 Refusal.UNSUPPORTED, "Shutdown not supported: stop the simulator instead"))
         if c == mav.MAV_CMD_PREFLIGHT_STORAGE:
             if _int(p[0]) != 2:   # 2: reset parameters to their defaults (PX4); 0/1: no-op
                 return mav.MAV_RESULT_ACCEPTED if _int(p[0]) in (0, 1) else \
                     mav.MAV_RESULT_UNSUPPORTED
-            if sim.autopilots[self.vehicle].armed:
-                return self._run(sim, CommandResult.refuse(
-                    Refusal.DENIED, "Parameter reset denied: vehicle armed"))
-            sim.params[self.vehicle].reset(keep=("MAV_SYS_ID",))
-            return mav.MAV_RESULT_ACCEPTED
+            return self._run(cmds.ResetParams())
         if c == mav.MAV_CMD_INJECT_FAILURE:
-            return self._run(sim, self._inject_failure(p))
+            return self._run(self._inject_failure(p))
         if c == mav.MAV_CMD_DO_FLIGHTTERMINATION:
             if p[0] == p[0] and p[0] > 0.5:
-                return self._run(sim, cmds.Terminate())
+                return self._run(cmds.Terminate())
             return mav.MAV_RESULT_ACCEPTED
         return mav.MAV_RESULT_UNSUPPORTED
 
-    def _after_ack(self, msg: mav.MAVLink_message, sim: "Simulation", result: int) -> None:
+    def _after_ack(self, msg: mav.MAVLink_message, result: int) -> None:
         if result != mav.MAV_RESULT_ACCEPTED:
             return
-        snap = sim.snapshot(self.vehicle)
+        snap = self.port.snapshot()
         if msg.command == mav.MAV_CMD_REQUEST_MESSAGE:
             self.send(BUILDERS[int(msg.param1)](snap, self.ctx))
         elif msg.command == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
@@ -571,8 +536,8 @@ class MavlinkLink:
         return cmds.Reposition(n, e, d, speed, yaw)
 
     # ------------------------------------------------------------------------- parameters
-    def _param(self, msg: mav.MAVLink_message, sim: "Simulation") -> None:
-        params = sim.params[self.vehicle]
+    def _param(self, msg: mav.MAVLink_message) -> None:
+        params = self.port.params
         if self.params_table is None or self.params_table.params is not params:
             self.params_table = ParamTable(params)
         table = self.params_table
@@ -593,19 +558,16 @@ class MavlinkLink:
             return  # PX4 does not answer unknown names
         if name not in table.index:
             self._refused()
-            sim.autopilots[self.vehicle].outbox.post(
-                Notice(Severity.WARNING, f"Param set denied: unknown parameter {name}"))
+            self.port.refuse(CommandResult.refuse(
+                Refusal.DENIED, f"Param set denied: unknown parameter {name}"))
             return
         d = params.definition(name)
         if msg.param_type != MAV_TYPE[d.type]:
             self._refused()
-            sim.autopilots[self.vehicle].outbox.post(Notice(
-                Severity.WARNING, f"Param {name}: type {msg.param_type} given, it is "
+            self.port.refuse(CommandResult.refuse(
+                Refusal.DENIED, f"Param {name}: type {msg.param_type} given, it is "
                 f"{'INT32' if d.type is ParamType.INT32 else 'REAL32'}"))
-        else:
-            try:
-                params.set(name, decode_value(msg.param_type, msg.param_value))
-            except ParamError as exc:
-                self._refused()
-                sim.autopilots[self.vehicle].outbox.post(Notice(Severity.WARNING, str(exc)))
+        elif not self.port.set_param(name, decode_value(msg.param_type,
+                                                        msg.param_value)).accepted:
+            self._refused()
         self.send(table.value_message(name))  # echo the stored value (old one if refused)

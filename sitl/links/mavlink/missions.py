@@ -16,10 +16,11 @@ from pymavlink.dialects.v20 import common as mav
 
 from sitl.autopilot import mission as ms
 from sitl.autopilot.modes import Notice, Severity
+from sitl.autopilot.commands import SetMissionCurrent
 from sitl.autopilot.notices import MISSION_CHANGED
 
 if TYPE_CHECKING:
-    from sitl.autopilot.autopilot import Autopilot
+    from sitl.engine.port import VehiclePort
 
 RETRY_S = 0.25
 TIMEOUT_S = 5.0
@@ -79,7 +80,7 @@ class MissionService:
         self.send(mav.MAVLink_mission_request_int_message(up.peer[0], up.peer[1], len(up.items),
                                                           up.mission_type))
 
-    def handle(self, msg: mav.MAVLink_message, ap: "Autopilot") -> None:
+    def handle(self, msg: mav.MAVLink_message, ap: "VehiclePort") -> None:
         kind = msg.get_type()
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
         mtype = getattr(msg, "mission_type", 0)
@@ -91,7 +92,7 @@ class MissionService:
             if msg.count > ms.MAX_ITEMS:
                 self.on_refused()
                 self._ack(peer, mtype, mav.MAV_MISSION_NO_SPACE)
-                ap.outbox.post(Notice(Severity.WARNING,
+                ap.post(Notice(Severity.WARNING,
                                         f"Mission denied: {msg.count} items > {ms.MAX_ITEMS}"))
                 return
             if msg.count == 0:
@@ -115,7 +116,7 @@ class MissionService:
                 self.on_refused()
                 self.upload = None
                 self._ack(peer, mtype, ACK_ERRORS[problem])
-                ap.outbox.post(Notice(Severity.WARNING,
+                ap.post(Notice(Severity.WARNING,
                                         f"Mission item {msg.seq} refused ({problem}); "
                                         "previous mission kept"))
                 return
@@ -127,7 +128,7 @@ class MissionService:
             ap.set_plan(mtype, up.items)
             self._ack(peer, mtype, mav.MAV_MISSION_ACCEPTED)
             if mtype == 0:
-                ap.outbox.post(Notice(Severity.INFO, f"Mission uploaded: {up.count} items"))
+                ap.post(Notice(Severity.INFO, f"Mission uploaded: {up.count} items"))
         elif kind == "MISSION_REQUEST_LIST":
             items = ap.plan.items[mtype]
             self.send(mav.MAVLink_mission_count_message(peer[0], peer[1], len(items), mtype))
@@ -141,8 +142,8 @@ class MissionService:
             ap.set_plan(mtype, [])
             self._ack(peer, mtype, mav.MAV_MISSION_ACCEPTED)
         elif kind == "MISSION_SET_CURRENT":
-            ap.set_mission_current(msg.seq)
-            ap.outbox.post(MISSION_CHANGED)  # MISSION_CURRENT answers, with the seq now current
+            ap.command(SetMissionCurrent(msg.seq))
+            ap.post(MISSION_CHANGED)  # MISSION_CURRENT answers, with the seq now current
 
     @property
     def busy(self) -> bool:

@@ -6,14 +6,13 @@ from __future__ import annotations
 import json
 import threading
 from collections.abc import Sequence
-from queue import SimpleQueue
 
 import zenoh
 
+from sitl.engine.loop import Engine, HookOrder
 from sitl.links.zenoh import codec, keys
-from sitl.links.zenoh.commands import CommandHandler, Execute
+from sitl.links.zenoh.commands import CommandHandler
 from sitl.links.zenoh.publisher import StatePublisher
-from sitl.engine.simulation import Simulation
 
 
 class WorldView:
@@ -40,21 +39,22 @@ class WorldView:
 class VehicleBus:
     """Everything one process puts on the bus for its vehicles (sim index k <-> ids[k])."""
 
-    def __init__(self, session: zenoh.Session, world: str, sim: Simulation,
-                 vehicle_ids: Sequence[int], inbox: SimpleQueue, execute: Execute,
-                 rate_hz: float = 50.0, see_world: bool = True,
+    def __init__(self, session: zenoh.Session, world: str, engine: Engine,
+                 vehicle_ids: Sequence[int], rate_hz: float = 50.0, see_world: bool = True,
                  info: dict | None = None) -> None:
         self.session = session
         self.world = world
-        self.sim = sim
+        self.engine = engine
+        self.sim = sim = engine.sim
+        self.ports = engine.ports
         self.ids = list(vehicle_ids)
         self._index = {v: k for k, v in enumerate(self.ids)}
-        self.inbox = inbox
+        self.inbox = engine.inbox
         self.extra_info = info or {}
         self.states = StatePublisher(session, world, sim, self.ids, rate_hz)
         self._ack_pubs = [session.declare_publisher(keys.vehicle(world, v, "cmd/ack"))
                           for v in self.ids]
-        self.commands = CommandHandler(execute, self._ack, len(self.ids))
+        self.commands = CommandHandler(engine.ports, self._ack)
         self._lock = threading.Lock()
         self._decl = [
             session.declare_subscriber(keys.vehicle(world, "*", "cmd"), self._on_cmd),
@@ -65,14 +65,12 @@ class VehicleBus:
         self.world_view = WorldView(session, world) if see_world else None
 
     # ------------------------------------------------------------------ simulation thread
-    def attach(self, runtime, publish_now: bool = True) -> None:
-        """Hook into a Runtime: publishing on sim time, our offboard streams judged per tick."""
+    def attach(self, publish_now: bool = True) -> None:
+        """Hook into the engine: states published on sim time."""
         if self.states.needs_step_hook:
-            runtime.step_hooks.append(self.states.on_step)
+            self.engine.add_step_hook(self.states.on_step)
         else:
-            runtime.tick_hooks.append(self.states.on_step)
-        everyone = range(len(self.ids))
-        runtime.tick_hooks.append(lambda sim: self.commands.keep_offboard_alive(sim, everyone))
+            self.engine.add_tick_hook(self.states.on_step, HookOrder.BUS)
         if publish_now:   # the initial state, at once
             self.states.publish(self.sim)
 
@@ -95,7 +93,7 @@ class VehicleBus:
     def _on_params(self, query: zenoh.Query) -> None:
         name = query.parameters.get("name")
         for k, vid, key in self._matching(query, "params"):
-            params = self.sim.params[k]
+            params = self.ports[k].params
             if name is not None:
                 body = {name: params[name]} if name in params else \
                     {"error": f"no parameter {name!r}"}
@@ -114,7 +112,7 @@ class VehicleBus:
         sim = self.sim
         for k, vid, key in self._matching(query, "info"):
             m = sim.models[k]
-            lat, lon, alt = sim.autopilots[k].origin
+            lat, lon, alt = self.ports[k].origin
             query.reply(key, json.dumps({
                 "id": vid, "world": self.world, "index": k, "n_rotors": m.n_rotors,
                 "mass_kg": m.mass_kg, "physics_dt_us": sim.physics_dt_us,

@@ -18,13 +18,10 @@ from typing import Any
 import numpy as np
 
 from sitl.autopilot import commands as c
-from sitl.autopilot.modes import CommandResult, FlightMode, Notice, Refusal, Severity
+from sitl.autopilot.modes import CommandResult, FlightMode, Refusal
 from sitl.autopilot.setpoint import SetpointKind, setpoint_row
-from sitl.engine.limits import clamp_setpoint
-from sitl.engine.offboard import OffboardWatch
-from sitl.engine.simulation import Simulation
+from sitl.engine.port import VehiclePort
 
-Execute = Callable[[Simulation, int, c.Command], CommandResult]
 MODES = {m.value: m for m in FlightMode} | {m.name: m for m in FlightMode}
 SETPOINT_FIELDS = {"pos": 3, "vel": 3, "acc": 3, "yaw": 0, "yaw_rate": 0}
 
@@ -85,23 +82,23 @@ def parse(body: Any) -> c.Command | np.ndarray:
 
 
 class CommandHandler:
-    """Inbox item handler: `handle((k, payload), sim)` on the simulation thread."""
+    """Inbox handler of the Zenoh command key: `handle((k, payload))` on the simulation
+    thread, through vehicle k's port (the same path as MAVLink)."""
 
-    def __init__(self, execute: Execute, ack: Callable[[int, dict], None],
-                 n_vehicles: int) -> None:
-        self.execute = execute
+    name = "zenoh commands"
+
+    def __init__(self, ports: Sequence[VehiclePort], ack: Callable[[int, dict], None]) -> None:
+        self.ports = ports
         self._ack = ack
-        self.offboard = [OffboardWatch() for _ in range(n_vehicles)]
-        self.stats = {"rx": 0, "rx_bad": 0}
-        self._clamp_told: set[str] = set()
+        self.stats = {"rx": 0, "rx_bad": 0, "sp_clamped": 0, "handler_errors": 0}
 
-    def handle(self, msg: tuple[int, bytes], sim: Simulation) -> None:
+    def handle(self, msg: tuple[int, bytes]) -> None:
         k, payload = msg
-        ap = sim.autopilots[k]
+        port = self.ports[k]
         self.stats["rx"] += 1
         try:
             body = json.loads(payload)
-        except (ValueError, UnicodeDecodeError):
+        except (ValueError, UnicodeDecodeError, RecursionError):
             body = None
         req_id = body.get("id") if isinstance(body, dict) else None
         name = body.get("cmd") if isinstance(body, dict) else None
@@ -109,33 +106,13 @@ class CommandHandler:
             cmd = parse(body)
         except BadCommand as exc:
             self.stats["rx_bad"] += 1
-            ap.outbox.post(Notice(Severity.WARNING, str(exc)))
-            res = CommandResult.refuse(Refusal.DENIED, str(exc))
+            res = port.refuse(CommandResult.refuse(Refusal.DENIED, str(exc)))
         else:
             if isinstance(cmd, np.ndarray):
-                for what in clamp_setpoint(cmd, ap.params):   # the vehicle's limits, as MAVLink
-                    self.stats["sp_clamped"] = self.stats.get("sp_clamped", 0) + 1
-                    if what not in self._clamp_told:
-                        self._clamp_told.add(what)
-                        ap.outbox.post(Notice(Severity.WARNING,
-                                                f"Offboard setpoint clamped: {what}"))
-                self.offboard[k].seen()
-                ap.offboard_setpoint(cmd)
-                alive, start_ok = self.offboard[k].state(ap.params["COM_OF_LOSS_T"])
-                ap.set_offboard_signal(ap.offboard_alive or alive,
-                                       ap.offboard_start_ok or start_ok)
+                if port.offboard(cmd, "zenoh"):   # the vehicle's limits, as over MAVLink
+                    self.stats["sp_clamped"] += 1
                 return   # setpoints stream: no ack for each
-            res = self.execute(sim, k, cmd)
+            res = port.command(cmd)
         self._ack(k, {"id": req_id, "cmd": name, "accepted": res.accepted,
                       "result": "accepted" if res.accepted else res.refusal.value,
-                      "reason": res.reason, "t_us": sim.t_us})
-
-    def keep_offboard_alive(self, sim: Simulation, vehicles: Sequence[int]) -> None:
-        """Control tick, after the MAVLink links judged their streams: add ours."""
-        for k in vehicles:
-            watch = self.offboard[k]
-            if watch.active:
-                ap = sim.autopilots[k]
-                alive, start_ok = watch.state(ap.params["COM_OF_LOSS_T"])
-                ap.set_offboard_signal(ap.offboard_alive or alive,
-                                       ap.offboard_start_ok or start_ok)
+                      "reason": res.reason, "t_us": port.t_us})
