@@ -9,7 +9,8 @@ import numpy as np
 from sitl.autopilot.parameters import Parameters
 from sitl.config.loader import load_vehicle
 from sitl.config.schema import SensorNoiseConfig
-from sitl.physics.model import VehicleModel, build_vehicle_model
+from sitl.config.model import build_vehicle_model
+from sitl.physics.model import VehicleModel
 from sitl.engine.simulation import InitialState, Simulation
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -7,7 +7,8 @@ import numpy as np
 from reference_model import VEHICLES
 from sitl.config import load_vehicle
 from sitl.physics.bodies import Integrator, RigidBodies
-from sitl.physics.model import VehicleModel, build_vehicle_model
+from sitl.config.model import build_vehicle_model
+from sitl.physics.model import VehicleModel
 from sitl.physics.state import EULER, OMEGA, POS, QUAT, VEL
 
 

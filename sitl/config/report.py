@@ -7,7 +7,7 @@ from pathlib import Path
 
 from sitl.config.loader import read_toml, load_scenario, load_vehicle
 from sitl.config.schema import VehicleConfig
-from sitl.physics.model import build_vehicle_model
+from sitl.config.model import build_vehicle_model
 
 
 def _vehicle_lines(cfg: VehicleConfig) -> list[str]:

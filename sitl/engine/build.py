@@ -11,7 +11,8 @@ from sitl.config.errors import ConfigError
 from sitl.config.loader import Scenario, load_vehicle
 from sitl.config.schema import HomeConfig, InitialConfig, SensorNoiseConfig, VehicleConfig
 from sitl.physics.bodies import Integrator
-from sitl.physics.model import VehicleModel, build_vehicle_model
+from sitl.config.model import build_vehicle_model
+from sitl.physics.model import VehicleModel
 from sitl.engine.simulation import InitialState, Simulation
 
 GRID_SPACING_M = 3.0   # spawn grid: rotor tips of neighbours stay metres apart

@@ -8,7 +8,7 @@ import numpy as np
 
 from sitl.config.loader import Scenario
 from sitl.physics.bodies import Integrator, RigidBodies
-from sitl.physics.model import build_vehicle_model
+from sitl.config.model import build_vehicle_model
 from sitl.physics.state import EULER, OMEGA, POS, POS_D, VEL
 
 CSV_COLUMNS = ("t", "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "wx", "wy", "wz")

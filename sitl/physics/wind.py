@@ -14,16 +14,33 @@ constant force c |w| w along the wind.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import Protocol
 
 import numpy as np
 
-from sitl.config.schema import WindConfig
+
+class GustSpec(Protocol):
+    """One gust (a scenario's [[wind.gusts]] entry)."""
+
+    start: float          # s
+    duration: float       # s
+    velocity: Sequence[float]   # m/s NED at the peak
+
+
+class WindSpec(Protocol):
+    """What the wind model needs (a scenario's [wind] table has these fields)."""
+
+    mean: Sequence[float]          # m/s NED
+    turbulence: float              # m/s, 1 sigma per axis
+    turbulence_length: float       # m
+    gusts: Sequence[GustSpec]
 
 
 class WindModel:
     """The wind seen by N vehicles."""
 
-    def __init__(self, cfg: WindConfig, n: int, seed: int) -> None:
+    def __init__(self, cfg: WindSpec, n: int, seed: int) -> None:
         self.cfg = cfg
         self.n = n
         self.mean_ned_mps = np.array(cfg.mean, dtype=float)

@@ -12,7 +12,7 @@ from sitl.autopilot.parameters import Parameters
 from sitl.config.loader import load_vehicle
 from sitl.config.schema import SensorNoiseConfig
 from sitl.physics.bodies import Integrator
-from sitl.physics.model import build_vehicle_model
+from sitl.config.model import build_vehicle_model
 from sitl.autopilot.commands import Arm, Reposition, Takeoff
 from sitl.engine.loop import Engine
 from sitl.engine.simulation import InitialState, Simulation

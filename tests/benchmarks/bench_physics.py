@@ -30,7 +30,7 @@ import numba  # noqa: E402
 from sitl.config import load_vehicle  # noqa: E402
 from sitl.physics import kernels  # noqa: E402
 from sitl.physics.bodies import Integrator, RigidBodies  # noqa: E402
-from sitl.physics.model import build_vehicle_model  # noqa: E402
+from sitl.config.model import build_vehicle_model  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchlib import Figures  # noqa: E402
