@@ -31,6 +31,7 @@ class Watcher:
         self.status: list[dict] = []
         self.acks: list[dict] = []
         self.events: list[tuple[float, dict]] = []
+        self.notices: dict[int, list[dict]] = defaultdict(list)
         s = self.session
         self._subs = [
             s.declare_subscriber(f"sitl/{world}/vehicle/*/state", self._on_state),
@@ -38,6 +39,7 @@ class Watcher:
                                  lambda x: self.status.append(json.loads(x.payload.to_bytes()))),
             s.declare_subscriber(f"sitl/{world}/vehicle/*/cmd/ack",
                                  lambda x: self.acks.append(json.loads(x.payload.to_bytes()))),
+            s.declare_subscriber(f"sitl/{world}/vehicle/*/notice", self._on_notice),
             s.declare_subscriber(f"sitl/{world}/event", lambda x: self.events.append(
                 (time.monotonic(), json.loads(x.payload.to_bytes())))),
         ]
@@ -46,6 +48,11 @@ class Watcher:
         st = codec.decode(sample.payload.to_bytes())
         with self.lock:
             self.states[st.vehicle_id].append(st)
+
+    def _on_notice(self, sample) -> None:
+        vid = int(str(sample.key_expr).split("/")[-2])
+        with self.lock:
+            self.notices[vid].append(json.loads(sample.payload.to_bytes()))
 
     def latest(self, vid: int) -> codec.State | None:
         with self.lock:

@@ -114,8 +114,8 @@ class Engine:
                   "goes on):", file=sys.stderr)
             traceback.print_exception(exc, file=sys.stderr)
             for port in self.ports:
-                port.notify(f"Internal error in {name}: {type(exc).__name__}; message "
-                            "dropped", Severity.CRITICAL)
+                port.notify(f"Handler error: {name}: {type(exc).__name__}"[:50],
+                            Severity.CRITICAL)
 
     # ----------------------------------------------------------------------------- time
     def start_at(self, t_us: int) -> None:

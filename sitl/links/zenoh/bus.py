@@ -9,6 +9,8 @@ from collections.abc import Sequence
 
 import zenoh
 
+from sitl.autopilot.modes import Notice
+from sitl.autopilot.notices import Event, MissionChanged, MissionReached
 from sitl.engine.loop import Engine, HookOrder
 from sitl.links.zenoh import codec, keys
 from sitl.links.zenoh.commands import CommandHandler
@@ -36,6 +38,15 @@ class WorldView:
         self._sub.undeclare()
 
 
+def notice_body(event: Event, t_us: int) -> dict:
+    """The JSON of one outbox event on `vehicle/<id>/notice`."""
+    if isinstance(event, Notice):
+        return {"t_us": t_us, "severity": int(event.severity), "text": event.text}
+    if isinstance(event, MissionReached):
+        return {"t_us": t_us, "mission_reached": event.seq}
+    return {"t_us": t_us, "mission_changed": True}   # (not published: MAVLink's trigger)
+
+
 class VehicleBus:
     """Everything one process puts on the bus for its vehicles (sim index k <-> ids[k])."""
 
@@ -54,6 +65,10 @@ class VehicleBus:
         self.states = StatePublisher(session, world, sim, self.ids, rate_hz)
         self._ack_pubs = [session.declare_publisher(keys.vehicle(world, v, "cmd/ack"))
                           for v in self.ids]
+        # every notice and mission event of each vehicle, as its MAVLink links get them
+        self._notice_pubs = [session.declare_publisher(keys.vehicle(world, v, "notice"))
+                             for v in self.ids]
+        self._notices = [port.notices() for port in self.ports]
         self.commands = CommandHandler(engine.ports, self._ack)
         self._lock = threading.Lock()
         self._decl = [
@@ -71,8 +86,18 @@ class VehicleBus:
             self.engine.add_step_hook(self.states.on_step)
         else:
             self.engine.add_tick_hook(self.states.on_step, HookOrder.BUS)
+        self.engine.add_tick_hook(self._publish_notices, HookOrder.BUS)
         if publish_now:   # the initial state, at once
             self.states.publish(self.sim)
+
+    def _publish_notices(self, sim: object) -> None:
+        """Tick hook: each vehicle's new notices and mission events, one JSON sample each."""
+        for k, reader in enumerate(self._notices):
+            if reader:
+                for event in reader.take():
+                    if not isinstance(event, MissionChanged):   # MISSION_CURRENT's trigger
+                        self._notice_pubs[k].put(json.dumps(notice_body(event,
+                                                                        self.sim.t_us)))
 
     def _ack(self, k: int, body: dict) -> None:
         self._ack_pubs[k].put(json.dumps(body))
@@ -124,7 +149,7 @@ class VehicleBus:
     def close(self) -> None:
         for d in self._decl:
             d.undeclare()
-        for p in self._ack_pubs:
+        for p in self._ack_pubs + self._notice_pubs:
             p.undeclare()
         if self.world_view is not None:
             self.world_view.close()

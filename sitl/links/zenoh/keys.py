@@ -6,7 +6,8 @@ ROOT = "sitl"
 
 
 def vehicle(world: str, vid: int | str, leaf: str) -> str:
-    """`sitl/<world>/vehicle/<id>/<leaf>`; leaf: state, status, cmd, cmd/ack, params, info."""
+    """`sitl/<world>/vehicle/<id>/<leaf>`; leaf: state, status, notice, cmd, cmd/ack,
+    params, info."""
     return f"{ROOT}/{world}/vehicle/{vid}/{leaf}"
 
 
