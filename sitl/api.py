@@ -83,20 +83,20 @@ class Vehicle:
 
     @property
     def armed(self) -> bool:
-        return self._sim.autopilots[self.index].armed
+        return self.port.armed
 
     @property
     def mode(self) -> FlightMode:
-        return self._sim.autopilots[self.index].mode
+        return self.port.mode
 
     @property
     def landed_state(self) -> LandedState:
-        return self._sim.autopilots[self.index].landed_state
+        return self.port.landed_state
 
     @property
     def crashed(self) -> bool:
         """Has crash detection fired (cleared by a reboot)?"""
-        return self._sim.autopilots[self.index].crashed
+        return self.port.crashed
 
     def gcs_heartbeat(self) -> None:
         """A ground station's HEARTBEAT arrives now (what the links do for MAV_TYPE_GCS); the

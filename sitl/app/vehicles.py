@@ -102,7 +102,7 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
     tlogs: list[tuple[TlogWriter, int]] = []
     for k, member in enumerate(members):
         i, sysid = member.instance, member.sysid
-        lat0, lon0, alt0 = sim.autopilots[k].origin   # its local frame's geodetic origin
+        lat0, lon0, alt0 = engine.ports[k].origin   # its local frame's geodetic origin
         ctx = LinkContext(sysid=sysid, motor_order=px4.px4_motor_order(sim.models[k].rotors),
                           wall_epoch_us=wall_epoch_us, home_alt_m=alt0, home_lat_deg=lat0,
                           home_lon_deg=lon0)

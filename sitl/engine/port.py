@@ -16,7 +16,7 @@ import numpy as np
 
 from sitl.autopilot import commands as c
 from sitl.autopilot.mission import MissionItem, Plan
-from sitl.autopilot.modes import CommandResult, FlightMode, Notice, Severity
+from sitl.autopilot.modes import CommandResult, FlightMode, LandedState, Notice, Severity
 from sitl.autopilot.notices import Event, Reader
 from sitl.autopilot.parameters import Parameters
 from sitl.engine.commands import execute
@@ -66,6 +66,15 @@ class VehiclePort:
     @property
     def mode(self) -> FlightMode:
         return self._sim.autopilots[self.index].mode
+
+    @property
+    def landed_state(self) -> LandedState:
+        return self._sim.autopilots[self.index].landed_state
+
+    @property
+    def crashed(self) -> bool:
+        """Has crash detection fired (until a reboot)?"""
+        return self._sim.autopilots[self.index].crashed
 
     @property
     def origin(self) -> tuple[float, float, float]:

@@ -105,7 +105,7 @@ def states_1000(fig: Figures) -> None:
     ep = f"tcp/127.0.0.1:{_free_tcp_port()}"
     session = open_session("peer", [ep])
     pub = StatePublisher(session, "bench", sim.simulation, [k + 1 for k in range(HEADLESS_N)],
-                         50.0)
+                         50.0, sim.engine.ports)
     sub = subprocess.Popen([sys.executable, "-c", SUBSCRIBER, ep], stdin=subprocess.PIPE,
                            stdout=subprocess.PIPE, text=True, env=ENV, cwd=ROOT)
     try:

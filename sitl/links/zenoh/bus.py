@@ -62,7 +62,7 @@ class VehicleBus:
         self._index = {v: k for k, v in enumerate(self.ids)}
         self.inbox = engine.inbox
         self.extra_info = info or {}
-        self.states = StatePublisher(session, world, sim, self.ids, rate_hz)
+        self.states = StatePublisher(session, world, sim, self.ids, rate_hz, engine.ports)
         self._ack_pubs = [session.declare_publisher(keys.vehicle(world, v, "cmd/ack"))
                           for v in self.ids]
         # every notice and mission event of each vehicle, as its MAVLink links get them

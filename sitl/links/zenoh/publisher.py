@@ -12,6 +12,7 @@ import zenoh
 
 from sitl.links.zenoh import codec, keys
 from sitl.physics.state import OMEGA, POS, QUAT, VEL
+from sitl.engine.port import VehiclePort
 from sitl.engine.simulation import Simulation
 
 
@@ -26,7 +27,9 @@ class StatePublisher:
     vehicle while the publisher exists."""
 
     def __init__(self, session: zenoh.Session, world: str, sim: Simulation,
-                 vehicle_ids: Sequence[int], rate_hz: float) -> None:
+                 vehicle_ids: Sequence[int], rate_hz: float,
+                 ports: Sequence[VehiclePort]) -> None:
+        self._ports = ports
         physics_hz = 1e6 / sim.physics_dt_us
         if not 0.0 < rate_hz <= physics_hz:
             raise ValueError(f"--zenoh-rate must be within 0..{physics_hz:g} Hz (the physics "
@@ -87,8 +90,8 @@ class StatePublisher:
     def publish_status(self, sim: Simulation, force: bool = False) -> None:
         """Status JSON of every vehicle whose armed/mode/landed/battery changed."""
         remaining = np.floor(sim.battery.remaining * 100.0).astype(int).tolist()
-        for k, ap in enumerate(sim.autopilots):
-            st = (ap.armed, ap.mode, ap.landed_state, remaining[k])
+        for k, port in enumerate(self._ports):
+            st = (port.armed, port.mode, port.landed_state, remaining[k])
             if force or st != self._status[k]:
                 self._status[k] = st
                 body = self.last_status[k] = json.dumps({
