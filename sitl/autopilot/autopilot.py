@@ -14,7 +14,9 @@ from enum import Enum
 import numpy as np
 
 from sitl.autopilot import mission as ms
-from sitl.autopilot.failsafe import Failsafes, blind_descent_setpoint
+from sitl.autopilot.failsafe import (
+    Action, Decision, Failsafes, blind_descent_setpoint, offboard_loss,
+)
 from sitl.autopilot.land_detector import LandDetector
 from sitl.autopilot.notices import MISSION_CHANGED, MissionReached, Outbox
 from sitl.autopilot.modes import (
@@ -111,7 +113,7 @@ class Autopilot:
         self._yaw_rate_max_radps = 0.0
         self._weight_n = model.mass_kg * model.gravity_mps2   # the model is frozen
         # GCS link, battery, GPS, geofence, crash (sitl.autopilot.failsafe)
-        self.failsafe = Failsafes(self)
+        self.failsafe = Failsafes(params)
 
     # ----------------------------------------------------------------- state the outside reads
     @property
@@ -257,28 +259,54 @@ class Autopilot:
         act = int(self.params["COM_OBL_RC_ACT"])
         self._offboard_sp = None
         self._direct = None
-        if act == 7:
-            self._notice("Failsafe: offboard signal lost, disarming", Severity.CRITICAL)
-            self._disarm("Disarmed by failsafe")
-        elif act == 6:
-            self._notice("Failsafe: offboard signal lost, terminating", Severity.CRITICAL)
-            self.terminate()
-        elif act == 3 and not self.landed:
-            self._notice("Failsafe: offboard signal lost, returning", Severity.CRITICAL)
-            self.return_to_launch()
-        elif act in (2, 4):
-            self._notice("Failsafe: offboard signal lost, landing", Severity.CRITICAL)
-            self.land()
-        else:  # 0 Position, 1 Altitude, 5 Hold: without RC all of them hold position
-            self._notice("Failsafe: offboard signal lost, holding position", Severity.CRITICAL)
+        self.apply_failsafe(offboard_loss(act, self.landed))
+
+    @property
+    def needs_position(self) -> bool:
+        """Does the active mode steer by position (all but offboard attitude/rates/rotors)?"""
+        if self.mode is not FlightMode.OFFBOARD:
+            return True
+        direct = self._direct
+        return direct is None or int(direct[SP_KIND]) == SetpointKind.TRAJECTORY
+
+    def apply_failsafe(self, d: Decision) -> None:
+        """Carry out a failsafe decision: its notices, then its action."""
+        for notice in d.notices:
+            self.outbox.post(notice)
+        action = d.action
+        if action <= Action.WARN:
+            return
+        if d.forced:
+            self._carry_out(action, d.disarm_text)
+            return
+        fs = self.failsafe
+        action, notice = fs.arbitrate(action, d.cause, self.mode is FlightMode.LAND)
+        self.outbox.post(notice)
+        if action is Action.NONE:
+            return
+        self._carry_out(action, d.disarm_text)
+        fs.engaged(action, self.mode if self.armed else None)
+
+    def _carry_out(self, action: Action, disarm_text: str) -> None:
+        if action is Action.HOLD:
             self.hold()
+        elif action is Action.RTL:
+            if not self.return_to_launch().accepted:
+                self.land()
+        elif action is Action.LAND or action is Action.DESCEND:
+            self.land()
+        elif action is Action.TERMINATE:
+            self.terminate()
+        elif action is Action.DISARM and self.armed:
+            self._disarm(disarm_text)
 
     # ------------------------------------------------------------------------- missions
     def set_plan(self, mission_type: int, items: list[ms.MissionItem]) -> None:
         """Replace the stored items of one mission type (0 mission, 1 fence, 2 rally)."""
         self.plan.set(mission_type, items)
         if mission_type == 1:
-            self.failsafe.set_fence(items)
+            for notice in self.failsafe.set_fence(items, self.origin):
+                self.outbox.post(notice)
         if mission_type == 0:
             current = [k for k, it in enumerate(items) if it.current]
             self.mission_seq = current[0] if current else 0
@@ -628,7 +656,7 @@ class Autopilot:
             self._auto_disarm()
         fs = self.failsafe
         if t_s >= fs.next_check_s or e[VEL_D] > fs.crash_vd_mps:  # (10 Hz, or falling fast)
-            fs.check(t_s, e, height)
+            fs.check(t_s, e, height, self, self.apply_failsafe)
         sp.fill(_NAN)
         if not self.armed:
             sp[SP_KIND] = _KIND_OFF
