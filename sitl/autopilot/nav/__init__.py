@@ -1,0 +1,1 @@
+"""Navigator modes: one module per flight mode, registered in sitl.autopilot.nav.registry."""

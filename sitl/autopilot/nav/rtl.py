@@ -1,0 +1,48 @@
+"""Return to launch: climb to RTL_RETURN_ALT (or stay higher), fly home, land."""
+
+from __future__ import annotations
+
+from enum import Enum
+
+import numpy as np
+
+from sitl.autopilot.guidance import Guidance
+from sitl.autopilot.modes import Notice, Severity
+from sitl.autopilot.state import AutopilotState
+from sitl.physics.state import POS_D
+
+
+class RtlPhase(Enum):
+    CLIMB = "climb"
+    RETURN = "return"
+    LAND = "land"
+
+
+class RtlPhases:
+    """The climb / return / land sequence, shared by the RTL mode and a mission's RTL item."""
+
+    def __init__(self, state: AutopilotState, guidance: Guidance) -> None:
+        self._st = state
+        self._guidance = guidance
+        self.phase = RtlPhase.CLIMB
+        self.return_alt_d_m = 0.0      # NED down of the return leg
+
+    def begin(self) -> None:
+        """Start climbing where the vehicle is."""
+        st, g = self._st, self._guidance
+        pos, vel = g.est_pos_vel()
+        self.return_alt_d_m = min(pos[POS_D], st.home_ned_m[2] - st.params["RTL_RETURN_ALT"])
+        self.phase = RtlPhase.CLIMB
+        g.start_line(pos, vel, np.array([pos[0], pos[1], self.return_alt_d_m]))
+
+    def advance(self) -> None:
+        """The setpoint reached the end of its line: on to the next phase."""
+        if self.phase is RtlPhase.CLIMB:
+            self.phase = RtlPhase.RETURN
+            home = self._st.home_ned_m
+            traj = self._guidance.traj
+            assert traj is not None
+            traj.set_target(np.array([home[0], home[1], self.return_alt_d_m]))
+        elif self.phase is RtlPhase.RETURN:
+            self.phase = RtlPhase.LAND
+            self._st.outbox.post(Notice(Severity.INFO, "Return: landing at home"))
