@@ -17,9 +17,10 @@ from sitl.autopilot import mission as ms
 from sitl.autopilot.failsafe import (
     Action, Decision, Failsafes, blind_descent_setpoint, offboard_loss,
 )
-from sitl.autopilot.guidance import Guidance
+from sitl.autopilot.guidance import ARRIVED_RADIUS_M, Guidance
+from sitl.autopilot.mission_executor import MissionExecutor
 from sitl.autopilot.nav.rtl import RtlPhase, RtlPhases
-from sitl.autopilot.notices import MISSION_CHANGED, MissionReached, Outbox
+from sitl.autopilot.notices import Outbox
 from sitl.autopilot.modes import (
     CommandResult, FlightMode, LandedState, Notice, Refusal, Severity,
 )
@@ -30,12 +31,8 @@ from sitl.autopilot.setpoint import (
 )
 from sitl.physics.model import VehicleModel
 from sitl.physics.state import POS, POS_D, VEL, VEL_D, VEL_E, VEL_N, YAW
-from sitl.sensors.geo import geodetic_to_ned
 
 ORIGIN_DEFAULT = (47.397742, 8.545594, 488.0)   # geodetic of the NED origin (PX4 SITL's home)
-MAX_INSTANT_ITEMS = 16   # mission items without motion processed in one tick (DO_JUMP loops)
-
-ARRIVED_RADIUS_M = 0.1  # takeoff complete once the vehicle is this close to the target
 
 _KIND_OFF = float(SetpointKind.OFF)
 _KIND_IDLE = float(SetpointKind.IDLE)
@@ -44,7 +41,6 @@ _NAN = math.nan
 # member on its class (FlightMode.HOLD) costs ~65 ns, and the tick made about eight
 _OFFBOARD, _MISSION, _TAKEOFF = FlightMode.OFFBOARD, FlightMode.MISSION, FlightMode.TAKEOFF
 _LAND, _RTL = FlightMode.LAND, FlightMode.RTL
-_ACTIVE = ms.MissionState.ACTIVE
 
 
 class Autopilot:
@@ -72,17 +68,7 @@ class Autopilot:
         self._offboard_sp: np.ndarray | None = None
         self.offboard_alive = True
         self.offboard_start_ok = True
-        # missions
-        self.plan = ms.Plan()
-        self.mission_seq = 0
-        self.mission_state = ms.MissionState.NO_MISSION
-        self._unlim_reached: int | None = None  # LOITER_UNLIM item already announced
-        self.outbox.post(MISSION_CHANGED)      # MISSION_CURRENT is due
-        self._item_started: int | None = None
-        self._item_arrived_at_s: float | None = None
-        self._mission_takeoff = False
-        self._jumps: dict[int, int] = {}
-        self._land_phase = False
+        self.mission = MissionExecutor(self.state, self.guidance, self.rtl, self)
         self._weight_n = model.mass_kg * model.gravity_mps2   # the model is frozen
         # GCS link, battery, GPS, geofence, crash (sitl.autopilot.failsafe)
         self.failsafe = Failsafes(params)
@@ -98,6 +84,18 @@ class Autopilot:
     @property
     def home_ned_m(self) -> np.ndarray:
         return self.state.home_ned_m
+
+    @property
+    def plan(self) -> ms.Plan:
+        return self.mission.plan
+
+    @property
+    def mission_seq(self) -> int:
+        return self.mission.seq
+
+    @property
+    def mission_state(self) -> ms.MissionState:
+        return self.mission.mission_state
 
     # ----------------------------------------------------------------- state the outside reads
     @property
@@ -139,10 +137,8 @@ class Autopilot:
 
     def _set_mode(self, mode: FlightMode) -> None:
         if mode is not self.state.mode:
-            if self.state.mode is FlightMode.MISSION and \
-                    self.mission_state is ms.MissionState.ACTIVE:
-                self.mission_state = ms.MissionState.PAUSED
-                self.outbox.post(MISSION_CHANGED)
+            if self.state.mode is FlightMode.MISSION:
+                self.mission.pause()
             self.state.mode = mode
             self._notice(f"Mode: {mode.value}")
 
@@ -292,183 +288,21 @@ class Autopilot:
             for notice in self.failsafe.set_fence(items, self.origin):
                 self.outbox.post(notice)
         if mission_type == 0:
-            current = [k for k, it in enumerate(items) if it.current]
-            self.mission_seq = current[0] if current else 0
-            self._reset_mission_progress()
-
-    def _reset_mission_progress(self) -> None:
-        self.mission_state = (ms.MissionState.NOT_STARTED if self.plan.items[0]
-                              else ms.MissionState.NO_MISSION)
-        self._item_started = None
-        self._unlim_reached = None
-        self._jumps.clear()
-        self.outbox.post(MISSION_CHANGED)
-        if self.state.mode is FlightMode.MISSION and not self.plan.items[0]:
-            self.hold()
+            self.mission.set_items(items)
 
     def set_mission_current(self, seq: int) -> CommandResult:
         """Continue the mission from item seq (MISSION_SET_CURRENT)."""
-        if not 0 <= seq < len(self.plan.items[0]):
+        if not self.mission.set_current(seq):
             return self._refuse(Refusal.DENIED, f"Mission: no item {seq}")
-        self.mission_seq = seq
-        self._item_started = None
-        self._unlim_reached = None
-        if self.mission_state is ms.MissionState.COMPLETE:
-            self.mission_state = ms.MissionState.NOT_STARTED
-        self.outbox.post(MISSION_CHANGED)
         return CommandResult.ok()
 
     def start_mission(self) -> CommandResult:
         """AUTO.MISSION: fly the stored mission from the current item (taking off first)."""
-        items = self.plan.items[0]
-        if not items:
+        if not self.mission.items:
             return self._refuse(Refusal.TEMPORARILY_REJECTED, "Mission denied: no valid mission")
-        if self.mission_state is ms.MissionState.COMPLETE:
-            self.mission_seq = 0
-            self._jumps.clear()
-        self._item_started = None
-        self._unlim_reached = None
-        self._mission_takeoff = self.state.armed and self.landed and \
-            items[self.mission_seq].command != ms.NAV_TAKEOFF
-        if self._mission_takeoff:
-            pos, _ = self.guidance.est_pos_vel()
-            alt = self.params["MIS_TAKEOFF_ALT"]
-            self.guidance.start_line(pos, np.zeros(3),
-                             np.array([pos[0], pos[1], self.state.home_ned_m[2] - alt]))
-        self.mission_state = ms.MissionState.ACTIVE
-        self.outbox.post(MISSION_CHANGED)
+        self.mission.start()
         self._set_mode(FlightMode.MISSION)
         return CommandResult.ok()
-
-    def _item_ned(self, it: ms.MissionItem) -> np.ndarray:
-        """NED target of a global-frame item (current position where lat/lon are 0)."""
-        pos, _ = self.guidance.est_pos_vel()
-        lat0, lon0, alt0 = self.origin
-        if it.x == 0 and it.y == 0:
-            n, e = pos[0], pos[1]
-        else:
-            n, e, _ = geodetic_to_ned(it.x * 1e-7, it.y * 1e-7, alt0, lat0, lon0, alt0)
-        if not math.isfinite(it.z):
-            d = pos[2]
-        elif it.frame in ms.RELATIVE_FRAMES:
-            d = self.state.home_ned_m[2] - it.z
-        else:
-            d = alt0 - it.z
-        return np.array([n, e, d])
-
-    def _mission_done(self) -> None:
-        self.mission_state = ms.MissionState.COMPLETE
-        self.outbox.post(MISSION_CHANGED)
-        self._notice("Mission finished")
-        if self.state.armed and not self.landed:
-            self.hold()
-
-    def _advance(self) -> None:
-        self.outbox.post(MissionReached(self.mission_seq))
-        self.mission_seq += 1
-        self._item_started = None
-        self._unlim_reached = None
-        self.outbox.post(MISSION_CHANGED)
-
-    def _mission_tick(self, height_m: float) -> None:
-        """Run the current mission item (AUTO.MISSION)."""
-        items = self.plan.items[0]
-        if self._mission_takeoff:
-            if self.guidance.traj is not None and self.guidance.traj.arrived and self.state.est is not None and \
-                    abs(float(self.state.est[POS_D]) - self.guidance.traj.target[2]) < ARRIVED_RADIUS_M:
-                self._mission_takeoff = False
-            return
-        for _ in range(MAX_INSTANT_ITEMS):
-            if self.mission_seq >= len(items):
-                if self.mission_state is not ms.MissionState.COMPLETE:
-                    self._mission_done()
-                return
-            it = items[self.mission_seq]
-            start = self._item_started != self.mission_seq
-            if start:
-                self._item_started = self.mission_seq
-                self._item_arrived_at_s = None
-                self.outbox.post(MISSION_CHANGED)
-            if not self._run_item(it, start, height_m):
-                return  # this item takes time: continue next tick
-
-    def _run_item(self, it: ms.MissionItem, start: bool, height_m: float) -> bool:
-        """Advance on it; True when it finished in this tick (the next one may start)."""
-        cmd = it.command
-        if cmd in ms.POSITION_COMMANDS or cmd == ms.NAV_DELAY:
-            if start:
-                pos, vel = self.guidance.est_pos_vel()
-                target = pos if cmd == ms.NAV_DELAY else self._item_ned(it)
-                if cmd == ms.NAV_TAKEOFF:
-                    target = np.array([pos[0], pos[1], target[2]])
-                from_pos = self.guidance.traj.pos_ned_m if self.guidance.traj is not None else pos
-                from_vel = self.guidance.traj.vel_ned_mps if self.guidance.traj is not None else vel
-                self.guidance.start_line(from_pos, from_vel, target)
-                if cmd == ms.NAV_WAYPOINT and math.isfinite(it.param4) and self.guidance.yaw is not None:
-                    self.guidance.yaw.set_target(math.radians(it.param4))
-            assert self.guidance.traj is not None and self.state.est is not None
-            if self._item_arrived_at_s is None:
-                err = self.state.est[POS] - self.guidance.traj.target_ned_m
-                radius = it.param2 if cmd == ms.NAV_WAYPOINT and it.param2 > 0 else \
-                    self.params["NAV_ACC_RAD"]
-                if cmd == ms.NAV_TAKEOFF:
-                    arrived = abs(err[2]) < 0.3 and self.guidance.traj.arrived
-                elif cmd == ms.NAV_DELAY:
-                    arrived = True
-                else:
-                    arrived = float(np.linalg.norm(err[:2])) < radius and abs(err[2]) < 1.0
-                if not arrived:
-                    return False
-                self._item_arrived_at_s = self.state.t_s
-            wait = 0.0
-            if cmd in (ms.NAV_WAYPOINT, ms.NAV_LOITER_TIME, ms.NAV_DELAY):
-                wait = it.param1 if math.isfinite(it.param1) and it.param1 > 0 else 0.0
-            if cmd == ms.NAV_LOITER_UNLIM:
-                if self._unlim_reached != self.mission_seq:   # once per arrival
-                    self._unlim_reached = self.mission_seq
-                    self.outbox.post(MissionReached(self.mission_seq))
-                return False  # holds until the user moves the mission on
-            if self.state.t_s - self._item_arrived_at_s < wait:
-                return False
-            self._advance()
-            return True
-        if cmd == ms.NAV_LAND or cmd == ms.NAV_RETURN_TO_LAUNCH:
-            if start:
-                if cmd == ms.NAV_RETURN_TO_LAUNCH:
-                    self.rtl.begin()  # the RTL phases run inside the mission
-                else:
-                    self.guidance.enter_hold()
-                    if it.x or it.y:
-                        assert self.guidance.traj is not None
-                        target = self._item_ned(it)
-                        self.guidance.traj.set_target(np.array([target[0], target[1],
-                                                        self.guidance.traj.target[2]]))
-                self._land_phase = cmd == ms.NAV_LAND and not (it.x or it.y)
-            if self.landed:
-                self._advance()
-                return True
-            return False
-        if cmd == ms.DO_CHANGE_SPEED:
-            if math.isfinite(it.param2) and it.param2 > 0:
-                self.guidance.speed_xy_mps = min(it.param2, self.params["MPC_XY_VEL_MAX"])
-        elif cmd == ms.DO_JUMP:
-            target = int(it.param1)
-            left = self._jumps.get(self.mission_seq, int(it.param2))
-            if left != 0 and 0 <= target < len(self.plan.items[0]):
-                self._jumps[self.mission_seq] = left - 1 if left > 0 else left
-                self.outbox.post(MissionReached(self.mission_seq))
-                self.mission_seq = target
-                self._item_started = None
-                self._unlim_reached = None
-                self.outbox.post(MISSION_CHANGED)
-                return True
-        elif cmd == ms.DO_SET_HOME:
-            if it.param1 > 0.5 or not (it.x or it.y):
-                self.set_home(None)
-            else:
-                self.set_home(self._item_ned(it))
-        self._advance()
-        return True
 
     def change_speed(self, speed_mps: float) -> CommandResult:
         """Set the horizontal speed of autonomous moves (DO_CHANGE_SPEED)."""
@@ -596,48 +430,23 @@ class Autopilot:
             if self.state.mode is _OFFBOARD and self._direct is not None:
                 sp[: len(self._direct)] = self._direct
                 return
-        active = self.state.mode is _MISSION and self.mission_state is _ACTIVE
+        ex = self.mission
+        active = self.state.mode is _MISSION and ex.active
         if active:
-            if not (self.landed and not self._mission_takeoff and self._item_started is None
-                    and self.mission_seq < len(self.plan.items[0])
-                    and self.plan.items[0][self.mission_seq].command != ms.NAV_TAKEOFF):
-                self._mission_tick(height)
-                active = self.state.mode is _MISSION and self.mission_state is _ACTIVE
+            if not ex.waits_on_ground():
+                ex.tick(height)
+                active = self.state.mode is _MISSION and ex.active
         if ld.landed and self.state.mode is not _TAKEOFF and not (
-                active and (self._mission_takeoff or self._item_started is not None)):
+                active and ex.flying_from_ground):
             sp[SP_KIND] = _KIND_IDLE
             return
         self._navigate(dt_s, height, sp)
 
-    def _mission_item(self) -> ms.MissionItem | None:
-        items = self.plan.items[0]
-        if self.mission_state is not ms.MissionState.ACTIVE or self._item_started is None \
-                or not 0 <= self.mission_seq < len(items):
-            return None
-        return items[self.mission_seq]
-
-    def _mission_rtl(self) -> bool:
-        it = self._mission_item()
-        return it is not None and it.command == ms.NAV_RETURN_TO_LAUNCH
-
-    def _mission_landing(self) -> bool:
-        """A mission NAV_LAND descending (after reaching its lat/lon), or RTL's landing."""
-        it = self._mission_item()
-        if it is None:
-            return False
-        if it.command == ms.NAV_RETURN_TO_LAUNCH:
-            return self.rtl.phase is RtlPhase.LAND
-        if it.command != ms.NAV_LAND:
-            return False
-        if not self._land_phase and self.guidance.traj is not None and self.guidance.traj.arrived:
-            self._land_phase = True
-        return self._land_phase
-
     def _auto_disarm(self) -> None:
         if not (self.state.armed and self.landed) or self.state.mode is FlightMode.TAKEOFF:
             return
-        if self.state.mode is FlightMode.MISSION and self.mission_state is ms.MissionState.ACTIVE \
-                and (self._mission_takeoff or self._item_started is not None):
+        if self.state.mode is FlightMode.MISSION and self.mission.active \
+                and self.mission.flying_from_ground:
             return
         p = self.params
         if self._has_flown:
@@ -654,7 +463,7 @@ class Autopilot:
         assert traj is not None
         mode = self.state.mode
         descending = mode is _LAND or (mode is _RTL and self.rtl.phase is RtlPhase.LAND) or (
-            mode is _MISSION and self._mission_landing())
+            mode is _MISSION and self.mission.landing())
         if descending:
             g.descend(height_m, sp)
             if mode is _LAND and self.failsafe.blind_descent:
@@ -663,6 +472,6 @@ class Autopilot:
                 abs(float(self.state.est[POS_D]) - traj.target[2]) < ARRIVED_RADIUS_M:
             self._notice("Takeoff complete")
             self._set_mode(FlightMode.HOLD)
-        elif (mode is _RTL or (self.mission_state is _ACTIVE and self._mission_rtl())) \
+        elif (mode is _RTL or (self.mission.active and self.mission.returning())) \
                 and traj.arrived:
             self.rtl.advance()

@@ -31,6 +31,8 @@ _F64 = np.dtype(np.float64)
 _NAN = math.nan
 _TAKEOFF = FlightMode.TAKEOFF   # (a module name: cheaper than the class attribute per tick)
 
+ARRIVED_RADIUS_M = 0.1  # a climb is complete once the vehicle is this close to its target
+
 
 class Guidance:
     """The line and heading setpoints of one vehicle (None until a mode first sets them)."""
