@@ -7,40 +7,32 @@ the setpoint row that the cascaded controller (sitl.autopilot.control) tracks.
 from __future__ import annotations
 
 import math
-import struct
 from collections.abc import Sequence
-from enum import Enum
 
 import numpy as np
 
 from sitl.autopilot import mission as ms
-from sitl.autopilot.failsafe import (
-    Action, Decision, Failsafes, blind_descent_setpoint, offboard_loss,
-)
-from sitl.autopilot.guidance import ARRIVED_RADIUS_M, Guidance
+from sitl.autopilot.failsafe import Action, Decision, Failsafes, offboard_loss
+from sitl.autopilot.guidance import Guidance
 from sitl.autopilot.mission_executor import MissionExecutor
-from sitl.autopilot.nav.rtl import RtlPhase, RtlPhases
-from sitl.autopilot.notices import Outbox
 from sitl.autopilot.modes import (
     CommandResult, FlightMode, LandedState, Notice, Refusal, Severity,
 )
+from sitl.autopilot.nav.base import NavContext
+from sitl.autopilot.nav.offboard import OffboardMode
+from sitl.autopilot.nav.registry import build_modes
+from sitl.autopilot.nav.rtl import RtlPhases
+from sitl.autopilot.notices import Outbox
 from sitl.autopilot.parameters import Parameters
+from sitl.autopilot.setpoint import SP_KIND, SetpointKind, setpoint_row
 from sitl.autopilot.state import AutopilotState
-from sitl.autopilot.setpoint import (
-    SP_ACC, SP_KIND, SP_POS, SP_VEL, SP_YAW, SP_YAWRATE, SetpointKind, setpoint_row,
-)
 from sitl.physics.model import VehicleModel
-from sitl.physics.state import POS, POS_D, VEL, VEL_D, VEL_E, VEL_N, YAW
+from sitl.physics.state import POS, POS_D, VEL_D, VEL_E, VEL_N
 
 ORIGIN_DEFAULT = (47.397742, 8.545594, 488.0)   # geodetic of the NED origin (PX4 SITL's home)
 
 _KIND_OFF = float(SetpointKind.OFF)
-_KIND_IDLE = float(SetpointKind.IDLE)
 _NAN = math.nan
-# enum members the tick compares against, as module names: in Python 3.11 each lookup of a
-# member on its class (FlightMode.HOLD) costs ~65 ns, and the tick made about eight
-_OFFBOARD, _MISSION, _TAKEOFF = FlightMode.OFFBOARD, FlightMode.MISSION, FlightMode.TAKEOFF
-_LAND, _RTL = FlightMode.LAND, FlightMode.RTL
 
 
 class Autopilot:
@@ -57,21 +49,21 @@ class Autopilot:
         self.state = AutopilotState(params, self.outbox, origin, ground_d_m, home_ned_m)
         self.guidance = Guidance(self.state)
         self.rtl = RtlPhases(self.state, self.guidance)
-        self._direct: np.ndarray | None = None
         self._armed_at_s = 0.0
         self._landed_at_s = 0.0
         self._has_flown = False
         self._pending_air_start = False
         self._pending_takeoff_alt_m: float | None = None
-        # offboard: the latest external setpoint and whether its stream is alive (the links
-        # judge that on the client's wall clock; without links a setpoint is always alive)
-        self._offboard_sp: np.ndarray | None = None
-        self.offboard_alive = True
-        self.offboard_start_ok = True
         self.mission = MissionExecutor(self.state, self.guidance, self.rtl, self)
         self._weight_n = model.mass_kg * model.gravity_mps2   # the model is frozen
         # GCS link, battery, GPS, geofence, crash (sitl.autopilot.failsafe)
         self.failsafe = Failsafes(params)
+        self._modes = build_modes(NavContext(self.state, self.guidance, self.rtl, self.mission,
+                                             self.failsafe, self))
+        self.state.nav = self._modes[self.state.mode]
+        offboard = self._modes[FlightMode.OFFBOARD]
+        assert isinstance(offboard, OffboardMode)
+        self._offboard = offboard
 
     @property
     def armed(self) -> bool:
@@ -106,12 +98,17 @@ class Autopilot:
     def landed_state(self) -> LandedState:
         if self.landed:
             return LandedState.ON_GROUND
-        if self.state.mode is FlightMode.TAKEOFF:
-            return LandedState.TAKEOFF
-        if self.state.mode is FlightMode.LAND or (
-                self.state.mode is FlightMode.RTL and self.rtl.phase is RtlPhase.LAND):
-            return LandedState.LANDING
-        return LandedState.IN_AIR
+        nav = self.state.nav
+        assert nav is not None
+        return nav.landed_state
+
+    @property
+    def offboard_alive(self) -> bool:
+        return self._offboard.alive
+
+    @property
+    def offboard_start_ok(self) -> bool:
+        return self._offboard.start_ok
 
     @property
     def can_arm(self) -> bool:
@@ -135,11 +132,14 @@ class Autopilot:
     def _notice(self, text: str, severity: Severity = Severity.INFO) -> None:
         self.outbox.post(Notice(severity, text))
 
-    def _set_mode(self, mode: FlightMode) -> None:
-        if mode is not self.state.mode:
-            if self.state.mode is FlightMode.MISSION:
-                self.mission.pause()
-            self.state.mode = mode
+    def switch_mode(self, mode: FlightMode) -> None:
+        """Make mode the active one (announcing it)."""
+        st = self.state
+        if mode is not st.mode:
+            assert st.nav is not None
+            st.nav.exit()
+            st.mode = mode
+            st.nav = self._modes[mode]
             self._notice(f"Mode: {mode.value}")
 
     def _refuse(self, refusal: Refusal, reason: str) -> CommandResult:
@@ -176,7 +176,7 @@ class Autopilot:
 
     def _disarm(self, text: str) -> None:
         self.state.armed = False
-        self._direct = None
+        self._offboard.release()
         self._notice(text)
 
     def takeoff(self, altitude_m: float | None = None) -> CommandResult:
@@ -188,10 +188,8 @@ class Autopilot:
             else float(altitude_m)
         if not math.isfinite(alt) or alt <= 0.0:
             return self._refuse(Refusal.DENIED, f"Takeoff denied: bad altitude {alt!r}")
-        pos, vel = self.guidance.est_pos_vel()
-        target = np.array([pos[0], pos[1], self.state.home_ned_m[2] - alt])
-        self.guidance.start_line(pos, vel if not self.landed else np.zeros(3), target)
-        self._set_mode(FlightMode.TAKEOFF)
+        self._modes[FlightMode.TAKEOFF].enter(alt)  # type: ignore[call-arg]
+        self.switch_mode(FlightMode.TAKEOFF)
         return CommandResult.ok()
 
     def set_mode(self, mode: FlightMode) -> CommandResult:
@@ -200,12 +198,12 @@ class Autopilot:
             return CommandResult.ok()
         if mode is FlightMode.HOLD or mode is FlightMode.POSCTL:
             res = self.hold()
-            self._set_mode(mode)
+            self.switch_mode(mode)
             return res
         if mode is FlightMode.TAKEOFF:
             if not self.state.armed:  # PX4 takes off once armed in Takeoff mode
                 self._pending_takeoff_alt_m = None
-                self._set_mode(FlightMode.TAKEOFF)
+                self.switch_mode(FlightMode.TAKEOFF)
                 return CommandResult.ok()
             return self.takeoff(None)
         if mode is FlightMode.LAND:
@@ -214,40 +212,31 @@ class Autopilot:
             return self.return_to_launch()
         if mode is FlightMode.MISSION:
             return self.start_mission()
-        if mode is FlightMode.OFFBOARD:
-            if self._offboard_sp is None or not (self.offboard_alive and self.offboard_start_ok):
-                return self._refuse(Refusal.TEMPORARILY_REJECTED,
-                                    "Offboard denied: no setpoint stream (>= 2 Hz) yet")
-            self._direct = self._offboard_sp
-            self._set_mode(FlightMode.OFFBOARD)
-            return CommandResult.ok()
-        return self._refuse(Refusal.UNSUPPORTED, f"Mode {mode.value} not supported")
+        nav = self._modes.get(mode)   # OFFBOARD, and any other registered mode
+        if nav is None:
+            return self._refuse(Refusal.UNSUPPORTED, f"Mode {mode.value} not supported")
+        reason = nav.denied()
+        if reason is not None:
+            return self._refuse(Refusal.TEMPORARILY_REJECTED, reason)
+        nav.enter()
+        self.switch_mode(mode)
+        return CommandResult.ok()
 
     def offboard_setpoint(self, row: np.ndarray) -> None:
         """An external (offboard) setpoint: proof of life in any mode, tracked in Offboard."""
-        self._offboard_sp = row
-        if self.state.mode is FlightMode.OFFBOARD:
-            self._direct = row
+        self._offboard.setpoint(row)
 
     def set_offboard_signal(self, alive: bool, start_ok: bool) -> None:
         """Links report whether the setpoint stream is alive (younger than COM_OF_LOSS_T) and
         fit to start offboard (>= 2 Hz)."""
-        self.offboard_alive = alive
-        self.offboard_start_ok = start_ok
+        self._offboard.alive = alive
+        self._offboard.start_ok = start_ok
 
-    def _offboard_failsafe(self) -> None:
+    def offboard_lost(self) -> None:
+        """The offboard stream died: carry out COM_OBL_RC_ACT."""
         act = int(self.params["COM_OBL_RC_ACT"])
-        self._offboard_sp = None
-        self._direct = None
+        self._offboard.drop()
         self.apply_failsafe(offboard_loss(act, self.landed))
-
-    @property
-    def needs_position(self) -> bool:
-        """Does the active mode steer by position (all but offboard attitude/rates/rotors)?"""
-        if self.state.mode is not FlightMode.OFFBOARD:
-            return True
-        direct = self._direct
-        return direct is None or int(direct[SP_KIND]) == SetpointKind.TRAJECTORY
 
     def apply_failsafe(self, d: Decision) -> None:
         """Carry out a failsafe decision: its notices, then its action."""
@@ -300,8 +289,8 @@ class Autopilot:
         """AUTO.MISSION: fly the stored mission from the current item (taking off first)."""
         if not self.mission.items:
             return self._refuse(Refusal.TEMPORARILY_REJECTED, "Mission denied: no valid mission")
-        self.mission.start()
-        self._set_mode(FlightMode.MISSION)
+        self._modes[FlightMode.MISSION].enter()
+        self.switch_mode(FlightMode.MISSION)
         return CommandResult.ok()
 
     def change_speed(self, speed_mps: float) -> CommandResult:
@@ -333,8 +322,8 @@ class Autopilot:
 
     def hold(self) -> CommandResult:
         """Stop and hold position and heading."""
-        self._set_mode(FlightMode.HOLD)
-        self.guidance.enter_hold()
+        self.switch_mode(FlightMode.HOLD)
+        self._modes[FlightMode.HOLD].enter()
         return CommandResult.ok()
 
     def goto(self, pos_ned_m: Sequence[float], speed_mps: float | None = None,
@@ -347,29 +336,22 @@ class Autopilot:
             return self._refuse(Refusal.DENIED, "Reposition denied: target not finite")
         if speed_mps is not None and not (math.isfinite(speed_mps) and speed_mps > 0.0):
             return self._refuse(Refusal.DENIED, f"Reposition denied: bad speed {speed_mps!r}")
-        self._set_mode(FlightMode.HOLD)
-        pos, vel = self.guidance.est_pos_vel()
-        if speed_mps is not None:
-            self.guidance.speed_xy_mps = speed_mps
-        self.guidance.start_line(self.guidance.traj.pos_ned_m if self.guidance.traj else pos,
-                         self.guidance.traj.vel_ned_mps if self.guidance.traj else vel, target)
-        if yaw_rad is not None and math.isfinite(yaw_rad):
-            assert self.guidance.yaw is not None
-            self.guidance.yaw.set_target(yaw_rad)
+        self.switch_mode(FlightMode.HOLD)
+        self._modes[FlightMode.HOLD].enter(target, speed_mps, yaw_rad)  # type: ignore[call-arg]
         return CommandResult.ok()
 
     def land(self) -> CommandResult:
         """Descend where the vehicle is, detect touchdown, then auto-disarm."""
-        self._set_mode(FlightMode.LAND)
-        self.guidance.enter_hold()
+        self.switch_mode(FlightMode.LAND)
+        self._modes[FlightMode.LAND].enter()
         return CommandResult.ok()
 
     def return_to_launch(self) -> CommandResult:
         """Climb to RTL_RETURN_ALT (or stay higher), fly home, land."""
         if not self.state.armed or self.landed:
             return self._refuse(Refusal.TEMPORARILY_REJECTED, "Return denied: not in air")
-        self.rtl.begin()
-        self._set_mode(FlightMode.RTL)
+        self._modes[FlightMode.RTL].enter()
+        self.switch_mode(FlightMode.RTL)
         return CommandResult.ok()
 
     def set_direct(self, kind: SetpointKind, *, pos: Sequence[float] | None = None,
@@ -381,8 +363,8 @@ class Autopilot:
         """Track a raw setpoint (offboard-style); None fields are not controlled."""
         row = setpoint_row(kind, pos=pos, vel=vel, acc=acc, yaw=yaw, yaw_rate=yaw_rate, q=q,
                            rates=rates, thrust=thrust, rotor_speeds=rotor_speeds)
-        self._direct = row
-        self._set_mode(FlightMode.OFFBOARD)
+        self._offboard.enter(row)
+        self.switch_mode(FlightMode.OFFBOARD)
         return CommandResult.ok()
 
     def start_in_air(self) -> None:
@@ -397,56 +379,38 @@ class Autopilot:
                sp: np.ndarray) -> None:
         """One control tick: read the estimate row, write the setpoint row sp."""
         # (hot: runs for every vehicle every tick, so plain floats and few attribute lookups)
-        self.state.t_s = t_s = t_us * 1e-6
-        self.state.est = est
+        st = self.state
+        st.t_s = t_s = t_us * 1e-6
+        st.est = est
         if self._pending_air_start:
             self._pending_air_start = False
             self.guidance.hold_at(est)
         e = est.tolist()
-        height = self.state.ground_d_m - e[POS_D]
+        height = st.ground_d_m - e[POS_D]
         speed = math.sqrt(e[VEL_N] ** 2 + e[VEL_E] ** 2 + e[VEL_D] ** 2)
-        ld = self.state.land_detector
+        ld = st.land_detector
         was_landed = ld.landed
         below = not (thrust_n == thrust_n) or thrust_n < 0.9 * self._weight_n
-        ld.update(dt_s, height, speed, self.state.armed, below)
+        ld.update(dt_s, height, speed, st.armed, below)
         landed = ld.landed
         if was_landed and not landed:
             self._has_flown = True
         if not was_landed and landed:
             self._landed_at_s = t_s
             self._notice("Landing detected")
-        if self.state.armed and landed:  # (_auto_disarm does nothing otherwise)
+        if st.armed and landed:  # (_auto_disarm does nothing otherwise)
             self._auto_disarm()
         fs = self.failsafe
         if t_s >= fs.next_check_s or e[VEL_D] > fs.crash_vd_mps:  # (10 Hz, or falling fast)
-            fs.check(t_s, e, height, self, self.apply_failsafe)
+            fs.check(t_s, e, height, st, self.apply_failsafe)
         sp.fill(_NAN)
-        if not self.state.armed:
+        if not st.armed:
             sp[SP_KIND] = _KIND_OFF
             return
-        if self.state.mode is _OFFBOARD:
-            if not self.offboard_alive:
-                self._offboard_failsafe()
-            if self.state.mode is _OFFBOARD and self._direct is not None:
-                sp[: len(self._direct)] = self._direct
-                return
-        ex = self.mission
-        active = self.state.mode is _MISSION and ex.active
-        if active:
-            if not ex.waits_on_ground():
-                ex.tick(height)
-                active = self.state.mode is _MISSION and ex.active
-        if ld.landed and self.state.mode is not _TAKEOFF and not (
-                active and ex.flying_from_ground):
-            sp[SP_KIND] = _KIND_IDLE
-            return
-        self._navigate(dt_s, height, sp)
+        st.nav.update(dt_s, height, sp)
 
     def _auto_disarm(self) -> None:
-        if not (self.state.armed and self.landed) or self.state.mode is FlightMode.TAKEOFF:
-            return
-        if self.state.mode is FlightMode.MISSION and self.mission.active \
-                and self.mission.flying_from_ground:
+        if not (self.state.armed and self.landed) or self.state.nav.taking_off:
             return
         p = self.params
         if self._has_flown:
@@ -455,23 +419,3 @@ class Autopilot:
             limit, since, why = p["COM_DISARM_PRFLT"], self._armed_at_s, "no takeoff"
         if limit >= 0.0 and self.state.t_s - since >= limit:
             self._disarm(f"Auto-disarmed ({why})")
-
-    def _navigate(self, dt_s: float, height_m: float, sp: np.ndarray) -> None:
-        g = self.guidance
-        g.track(dt_s, height_m, sp, False)
-        traj = g.traj
-        assert traj is not None
-        mode = self.state.mode
-        descending = mode is _LAND or (mode is _RTL and self.rtl.phase is RtlPhase.LAND) or (
-            mode is _MISSION and self.mission.landing())
-        if descending:
-            g.descend(height_m, sp)
-            if mode is _LAND and self.failsafe.blind_descent:
-                blind_descent_setpoint(sp)
-        if mode is _TAKEOFF and traj.arrived and self.state.est is not None and \
-                abs(float(self.state.est[POS_D]) - traj.target[2]) < ARRIVED_RADIUS_M:
-            self._notice("Takeoff complete")
-            self._set_mode(FlightMode.HOLD)
-        elif (mode is _RTL or (self.mission.active and self.mission.returning())) \
-                and traj.arrived:
-            self.rtl.advance()

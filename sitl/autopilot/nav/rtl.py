@@ -7,7 +7,8 @@ from enum import Enum
 import numpy as np
 
 from sitl.autopilot.guidance import Guidance
-from sitl.autopilot.modes import Notice, Severity
+from sitl.autopilot.modes import LandedState, Notice, Severity
+from sitl.autopilot.nav.base import NavMode
 from sitl.autopilot.state import AutopilotState
 from sitl.physics.state import POS_D
 
@@ -46,3 +47,27 @@ class RtlPhases:
         elif self.phase is RtlPhase.RETURN:
             self.phase = RtlPhase.LAND
             self._st.outbox.post(Notice(Severity.INFO, "Return: landing at home"))
+
+
+class RtlMode(NavMode):
+    """AUTO.RTL: the phases, reported as LANDING once descending at home."""
+
+    def enter(self) -> None:
+        self.ctx.rtl.begin()
+
+    @property
+    def landed_state(self) -> LandedState:  # type: ignore[override]
+        return LandedState.LANDING if self.ctx.rtl.phase is RtlPhase.LAND else \
+            LandedState.IN_AIR
+
+    def update(self, dt_s: float, height_m: float, sp: np.ndarray) -> None:
+        ctx = self.ctx
+        g, rtl = ctx.guidance, ctx.rtl
+        if not g.track(dt_s, height_m, sp):
+            return
+        if rtl.phase is RtlPhase.LAND:
+            g.descend(height_m, sp)
+        traj = g.traj
+        assert traj is not None
+        if traj.arrived:
+            rtl.advance()
