@@ -37,13 +37,13 @@ def execute(sim: Simulation, i: int, cmd: c.Command) -> CommandResult:
             return ap.terminate()
         case c.Reboot():
             if ap.armed:
-                return ap._refuse(Refusal.DENIED, "Reboot denied: vehicle armed")
+                return ap.refuse(Refusal.DENIED, "Reboot denied: vehicle armed")
             sim.reset_vehicle(i)
             return CommandResult.ok()
         case c.InjectFailure(unit=unit, type=ftype, instance=inst, value=value):
             if int(sim.params[i]["SYS_FAILURE_EN"]) != 1:  # PX4's mavlink receiver: DENIED
-                return ap._refuse(Refusal.DENIED,
-                                  "Failure injection disabled: set SYS_FAILURE_EN 1")
+                return ap.refuse(Refusal.DENIED,
+                                 "Failure injection disabled: set SYS_FAILURE_EN 1")
             res = inject_failure(sim, i, unit, ftype, inst, value)
-            return res if res.accepted else ap._refuse(res.refusal or Refusal.DENIED, res.reason)
+            return res if res.accepted else ap.refuse(res.refusal or Refusal.DENIED, res.reason)
     return CommandResult.refuse(Refusal.UNSUPPORTED, f"unsupported command {cmd!r}")
