@@ -2,7 +2,7 @@
 geofence, crash detection, and the reaction to a lost offboard stream.
 
 The checks (sitl.autopilot.failsafe_checks) read a frozen FailsafeInputs and return a
-Decision: notices to post and an Action (NONE / WARN / HOLD / RTL / LAND / DESCEND /
+Decision (sitl.autopilot.failsafe_decision): notices to post and an Action (NONE / WARN / HOLD / RTL / LAND / DESCEND /
 TERMINATE / DISARM).  They never touch the vehicle: `Failsafes.check` hands each decision at
 once to the commander's `act` callback, which carries it out, so the next check of the same
 round sees its effect (a mode switched, a vehicle disarmed).
@@ -41,8 +41,10 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from sitl.autopilot.failsafe_checks import (
-    Action, BatteryCheck, BatteryLevel, CrashCheck, Decision, FailsafeInputs, FailsafeParams,
-    GcsLinkCheck, GeofenceCheck, PositionCheck,
+    BatteryCheck, CrashCheck, GcsLinkCheck, GeofenceCheck, PositionCheck,
+)
+from sitl.autopilot.failsafe_decision import (
+    Action, BatteryLevel, Decision, FailsafeInputs, FailsafeParams,
 )
 from sitl.autopilot.geofence import Fence, build_fence
 from sitl.autopilot.mission import MissionItem
