@@ -1,7 +1,7 @@
-"""Missions: the stored plan (items as uploaded) and its executor in AUTO.MISSION.
+"""Missions: the stored plan (items as uploaded) and what its items mean (MAV_CMD, frames).
 
 Items are kept exactly as received (MISSION_ITEM_INT fields) so a download returns them
-byte-exact; the executor reads them through MAV_CMD semantics (PX4's navigator, simplified).
+byte-exact; sitl.autopilot.mission_executor flies them (PX4's navigator, simplified).
 """
 
 from __future__ import annotations
@@ -9,6 +9,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import IntEnum
+
+import numpy as np
+
+from sitl.sensors.geo import geodetic_to_ned
 
 # MAV_CMD ids the executor understands (the rest are stepped over, reported as reached)
 NAV_WAYPOINT = 16
@@ -91,6 +95,24 @@ def validate_item(item: MissionItem) -> str | None:
         if math.isinf(v):
             return "INVALID"
     return None
+
+
+def item_ned(it: MissionItem, pos_ned_m: np.ndarray, home_ned_m: np.ndarray,
+             origin: tuple[float, float, float]) -> np.ndarray:
+    """NED target of a global-frame item: the current position pos_ned_m where lat/lon are 0
+    (and its altitude where z is NaN); relative-frame altitudes are above home."""
+    lat0, lon0, alt0 = origin
+    if it.x == 0 and it.y == 0:
+        n, e = pos_ned_m[0], pos_ned_m[1]
+    else:
+        n, e, _ = geodetic_to_ned(it.x * 1e-7, it.y * 1e-7, alt0, lat0, lon0, alt0)
+    if not math.isfinite(it.z):
+        d = pos_ned_m[2]
+    elif it.frame in RELATIVE_FRAMES:
+        d = home_ned_m[2] - it.z
+    else:
+        d = alt0 - it.z
+    return np.array([n, e, d])
 
 
 @dataclass

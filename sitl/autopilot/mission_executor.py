@@ -22,10 +22,8 @@ from sitl.autopilot.nav.rtl import RtlPhase, RtlPhases
 from sitl.autopilot.notices import MISSION_CHANGED, MissionReached
 from sitl.autopilot.state import AutopilotState
 from sitl.physics.state import POS, POS_D
-from sitl.sensors.geo import geodetic_to_ned
 
 MAX_INSTANT_ITEMS = 16   # mission items without motion processed in one tick (DO_JUMP loops)
-_MISSION = 0             # the mission type of flight missions
 
 
 class MissionCommands(Protocol):
@@ -59,7 +57,7 @@ class MissionExecutor:
     @property
     def items(self) -> list[ms.MissionItem]:
         """The flight mission's items."""
-        return self.plan.items[_MISSION]
+        return self.plan.items[0]   # (mission type 0: the flight mission)
 
     def set_items(self, items: list[ms.MissionItem]) -> None:
         """A new flight mission was stored (plan.items[0]): start over at its current item."""
@@ -107,7 +105,7 @@ class MissionExecutor:
         st.outbox.post(MISSION_CHANGED)
 
     def pause(self) -> None:
-        """The vehicle left AUTO.MISSION."""
+        """The vehicle left AUTO.MISSION (an active mission pauses)."""
         if self.mission_state is ms.MissionState.ACTIVE:
             self.mission_state = ms.MissionState.PAUSED
             self._st.outbox.post(MISSION_CHANGED)
@@ -115,6 +113,7 @@ class MissionExecutor:
     # -------------------------------------------------------------------- what the mode asks
     @property
     def active(self) -> bool:
+        """Flying the mission (AUTO.MISSION, not paused or complete)?"""
         return self.mission_state is ms.MissionState.ACTIVE
 
     @property
@@ -182,20 +181,8 @@ class MissionExecutor:
 
     def item_ned(self, it: ms.MissionItem) -> np.ndarray:
         """NED target of a global-frame item (current position where lat/lon are 0)."""
-        st = self._st
         pos, _ = self._guidance.est_pos_vel()
-        lat0, lon0, alt0 = st.origin
-        if it.x == 0 and it.y == 0:
-            n, e = pos[0], pos[1]
-        else:
-            n, e, _ = geodetic_to_ned(it.x * 1e-7, it.y * 1e-7, alt0, lat0, lon0, alt0)
-        if not math.isfinite(it.z):
-            d = pos[2]
-        elif it.frame in ms.RELATIVE_FRAMES:
-            d = st.home_ned_m[2] - it.z
-        else:
-            d = alt0 - it.z
-        return np.array([n, e, d])
+        return ms.item_ned(it, pos, self._st.home_ned_m, self._st.origin)
 
     def _done(self) -> None:
         st = self._st
@@ -203,7 +190,7 @@ class MissionExecutor:
         st.outbox.post(MISSION_CHANGED)
         st.outbox.post(Notice(Severity.INFO, "Mission finished"))
         if st.armed and not st.landed:
-            self._commands.hold()
+            self._commands.hold()   # (in the air: AUTO.LOITER; on the ground it stays)
 
     def _advance(self) -> None:
         self._st.outbox.post(MissionReached(self.seq))
@@ -220,10 +207,10 @@ class MissionExecutor:
         if cmd == ms.NAV_LAND or cmd == ms.NAV_RETURN_TO_LAUNCH:
             if start:
                 self._start_landing_item(it)
-            if self._st.landed:
-                self._advance()
-                return True
-            return False
+            if not self._st.landed:
+                return False
+            self._advance()
+            return True
         return self._run_instant_item(it)
 
     def _run_position_item(self, it: ms.MissionItem, start: bool) -> bool:
