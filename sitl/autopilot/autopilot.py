@@ -24,7 +24,6 @@ from sitl.autopilot.guidance import Guidance
 from sitl.autopilot.mission_executor import MissionExecutor
 from sitl.autopilot.modes import CommandResult, FlightMode, LandedState, Refusal
 from sitl.autopilot.nav.base import NavContext
-from sitl.autopilot.nav.offboard import OffboardMode
 from sitl.autopilot.nav.registry import build_modes
 from sitl.autopilot.nav.rtl import RtlPhases
 from sitl.autopilot.notices import Outbox
@@ -61,19 +60,19 @@ class Autopilot:
         modes = build_modes(NavContext(st, self.guidance, rtl, self.mission, self.failsafe,
                                        self.commander))
         self.commander.use_modes(modes)
-        offboard = modes[FlightMode.OFFBOARD]
-        assert isinstance(offboard, OffboardMode)
-        self._offboard = offboard
+        self._offboard = self.commander.offboard
         self._pending_air_start = False
         self._weight_n = model.mass_kg * model.gravity_mps2   # the model is frozen
 
     # ----------------------------------------------------------------- state the outside reads
     @property
     def armed(self) -> bool:
+        """Are the rotors armed?"""
         return self.state.armed
 
     @property
     def mode(self) -> FlightMode:
+        """The flight mode."""
         return self.state.mode
 
     @property
@@ -83,10 +82,12 @@ class Autopilot:
 
     @property
     def landed(self) -> bool:
+        """On the ground (the land detector)?"""
         return self.state.land_detector.landed
 
     @property
     def landed_state(self) -> LandedState:
+        """MAV_LANDED_STATE: on the ground, or what the active mode reports in the air."""
         if self.landed:
             return LandedState.ON_GROUND
         nav = self.state.nav
@@ -115,10 +116,12 @@ class Autopilot:
 
     @property
     def mission_seq(self) -> int:
+        """The current mission item."""
         return self.mission.seq
 
     @property
     def mission_state(self) -> ms.MissionState:
+        """MAVLink MISSION_STATE of the flight mission."""
         return self.mission.mission_state
 
     @property

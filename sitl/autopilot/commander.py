@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TypeVar
 
 import numpy as np
 
@@ -14,9 +15,20 @@ from sitl.autopilot.failsafe import Action, Decision, Failsafes, offboard_loss
 from sitl.autopilot.guidance import Guidance
 from sitl.autopilot.modes import CommandResult, FlightMode, Notice, Refusal, Severity
 from sitl.autopilot.nav.base import NavMode
+from sitl.autopilot.nav.hold import HoldMode
 from sitl.autopilot.nav.offboard import OffboardMode
+from sitl.autopilot.nav.takeoff import TakeoffMode
 from sitl.autopilot.state import AutopilotState
 from sitl.physics.state import POS
+
+_M = TypeVar("_M", bound=NavMode)
+
+
+def _flown_by(modes: dict[FlightMode, NavMode], mode: FlightMode, cls: type[_M]) -> _M:
+    nav = modes[mode]
+    if not isinstance(nav, cls):
+        raise TypeError(f"{mode.value} must be flown by a {cls.__name__} (its commands)")
+    return nav
 
 
 class Commander:
@@ -27,6 +39,8 @@ class Commander:
         self._guidance = guidance
         self._failsafe = failsafe
         self._modes: dict[FlightMode, NavMode] = {}
+        self._hold: HoldMode
+        self._takeoff: TakeoffMode
         self._offboard: OffboardMode
         self._armed_at_s = 0.0
         self._landed_at_s = 0.0
@@ -35,10 +49,16 @@ class Commander:
 
     def use_modes(self, modes: dict[FlightMode, NavMode]) -> None:
         """The navigator modes to switch between (sitl.autopilot.nav.registry.build_modes)."""
-        offboard = modes[FlightMode.OFFBOARD]
-        assert isinstance(offboard, OffboardMode)
-        self._modes, self._offboard = modes, offboard
+        self._modes = modes
+        self._hold = _flown_by(modes, FlightMode.HOLD, HoldMode)
+        self._takeoff = _flown_by(modes, FlightMode.TAKEOFF, TakeoffMode)
+        self._offboard = _flown_by(modes, FlightMode.OFFBOARD, OffboardMode)
         self._st.nav = modes[self._st.mode]
+
+    @property
+    def offboard(self) -> OffboardMode:
+        """The offboard mode (its stream state)."""
+        return self._offboard
 
     # -------------------------------------------------------------- notices, modes, results
     def notice(self, text: str, severity: Severity = Severity.INFO) -> None:
@@ -173,14 +193,14 @@ class Commander:
             math.isnan(altitude_m) else float(altitude_m)
         if not math.isfinite(alt) or alt <= 0.0:
             return self.refuse(Refusal.DENIED, f"Takeoff denied: bad altitude {alt!r}")
-        self._modes[FlightMode.TAKEOFF].enter(alt)  # type: ignore[call-arg]
+        self._takeoff.enter(alt)
         self.switch_mode(FlightMode.TAKEOFF)
         return CommandResult.ok()
 
     def hold(self) -> CommandResult:
         """Stop and hold position and heading."""
         self.switch_mode(FlightMode.HOLD)
-        self._modes[FlightMode.HOLD].enter()
+        self._hold.enter()
         return CommandResult.ok()
 
     def goto(self, pos_ned_m: Sequence[float], speed_mps: float | None = None,
@@ -194,7 +214,7 @@ class Commander:
         if speed_mps is not None and not (math.isfinite(speed_mps) and speed_mps > 0.0):
             return self.refuse(Refusal.DENIED, f"Reposition denied: bad speed {speed_mps!r}")
         self.switch_mode(FlightMode.HOLD)
-        self._modes[FlightMode.HOLD].enter(target, speed_mps, yaw_rad)  # type: ignore[call-arg]
+        self._hold.enter(target, speed_mps, yaw_rad)
         return CommandResult.ok()
 
     def land(self) -> CommandResult:

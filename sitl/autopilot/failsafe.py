@@ -72,13 +72,25 @@ class VehicleStatus(Protocol):
     """What the checks read of the vehicle, fresh at each step of a round."""
 
     @property
-    def armed(self) -> bool: ...
+    def armed(self) -> bool:
+        """Rotors armed?"""
+        ...
+
     @property
-    def landed(self) -> bool: ...
+    def landed(self) -> bool:
+        """On the ground?"""
+        ...
+
     @property
-    def mode(self) -> FlightMode: ...
+    def mode(self) -> FlightMode:
+        """The flight mode."""
+        ...
+
     @property
-    def home_ned_m(self) -> np.ndarray: ...
+    def home_ned_m(self) -> np.ndarray:
+        """Home (NED m)."""
+        ...
+
     @property
     def needs_position(self) -> bool:
         """Does the active mode steer by position (everything but offboard attitude, rates
@@ -95,7 +107,7 @@ def blind_descent_setpoint(sp: np.ndarray) -> None:
 
 def offboard_loss(act: int, landed: bool) -> Decision:
     """The reaction to a lost offboard stream (COM_OBL_RC_ACT = act), carried out as it is."""
-    def says(verb: str) -> tuple[Notice, ...]:
+    def says(verb: str) -> tuple[Notice, ...]:   # (the one notice, CRITICAL)
         return (Notice(Severity.CRITICAL, f"Failsafe: offboard signal lost, {verb}"),)
 
     if act == 7:
@@ -148,18 +160,22 @@ class Failsafes:
 
     @property
     def gcs_lost(self) -> bool:
+        """Is the GCS link lost now?"""
         return self.gcs_link.lost
 
     @property
     def battery_level(self) -> BatteryLevel:
+        """The battery warning level last seen."""
         return self.battery.level
 
     @property
     def fence(self) -> Fence:
+        """The uploaded fence (empty: none)."""
         return self.geofence.fence
 
     @property
     def fence_breached(self) -> bool:
+        """Outside the geofence (until back inside for FENCE_REARM_S)?"""
         return self.geofence.breached
 
     def arming_blocker(self) -> str | None:

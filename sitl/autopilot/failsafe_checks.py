@@ -93,6 +93,7 @@ class GcsLinkCheck:
         self._acted = False
 
     def heartbeat(self, t_s: float, wall_s: float | None) -> None:
+        """A GCS heartbeat at sim time t_s (wall_s: its time.monotonic(), or None)."""
         self.heard_s, self.heard_wall_s = t_s, wall_s
 
     def decide(self, inp: FailsafeInputs, airborne: bool) -> Decision | None:
@@ -124,6 +125,7 @@ class BatteryCheck:
         self._acted = BatteryLevel.OK
 
     def decide(self, inp: FailsafeInputs, airborne: bool) -> Decision | None:
+        """(Only with a battery bound.)"""
         remaining = inp.battery_remaining   # includes an injected battery failure
         assert remaining is not None
         low, crit, emergency = inp.params.bat_thresholds
@@ -194,10 +196,12 @@ class GeofenceCheck:
         self._inside_since_s: float | None = None
 
     def set_fence(self, fence: Fence) -> None:
+        """A new fence (not breached yet)."""
         self.fence = fence
         self.breached = False
 
     def decide(self, inp: FailsafeInputs) -> Decision | None:
+        """(Only airborne, with GF_ACTION set.)"""
         p, e, home = inp.params, inp.est, inp.home_ned_m
         max_hor_m, max_ver_m = p.gf_max_hor_m, p.gf_max_ver_m
         n, east, d = e[POS_N], e[POS_E], e[POS_D]

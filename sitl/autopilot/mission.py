@@ -123,5 +123,6 @@ class Plan:
     version: int = 0   # bumps at every change, so executors restart
 
     def set(self, mission_type: int, items: list[MissionItem]) -> None:
+        """Replace the items of one mission type."""
         self.items[mission_type] = list(items)
         self.version += 1

@@ -29,8 +29,13 @@ MAX_INSTANT_ITEMS = 16   # mission items without motion processed in one tick (D
 class MissionCommands(Protocol):
     """The commands a mission gives the vehicle (the commander's)."""
 
-    def hold(self) -> CommandResult: ...
-    def set_home(self, home_ned_m: Sequence[float] | None) -> CommandResult: ...
+    def hold(self) -> CommandResult:
+        """Stop and hold (AUTO.LOITER)."""
+        ...
+
+    def set_home(self, home_ned_m: Sequence[float] | None) -> CommandResult:
+        """Move home (None: here)."""
+        ...
 
 
 class MissionExecutor:

@@ -15,9 +15,11 @@ class LandMode(NavMode):
     landed_state = LandedState.LANDING
 
     def enter(self) -> None:
+        """Brake and hold the horizontal position."""
         self.ctx.guidance.enter_hold()
 
     def update(self, dt_s: float, height_m: float, sp: np.ndarray) -> None:
+        """Descend (idle once landed; no horizontal setpoint without position)."""
         g = self.ctx.guidance
         if g.track(dt_s, height_m, sp):
             g.descend(height_m, sp)

@@ -12,20 +12,25 @@ class MissionMode(NavMode):
     through the RTL phases on a return item)."""
 
     def denied(self) -> str | None:
+        """An empty mission cannot be flown."""
         return None if self.ctx.mission.items else "Mission denied: no valid mission"
 
     def enter(self) -> None:
+        """Start (or resume) the mission."""
         self.ctx.mission.start()
 
     def exit(self) -> None:
+        """Pause an active mission."""
         self.ctx.mission.pause()
 
     @property
     def taking_off(self) -> bool:  # type: ignore[override]
+        """Climbing first or an item under way."""
         ex = self.ctx.mission
         return ex.active and ex.flying_from_ground
 
     def update(self, dt_s: float, height_m: float, sp: np.ndarray) -> None:
+        """Run the executor, then fly its line."""
         ctx = self.ctx
         ex, g = ctx.mission, ctx.guidance
         active = ex.active

@@ -24,6 +24,7 @@ class OffboardMode(NavMode):
 
     @property
     def needs_position(self) -> bool:  # type: ignore[override]
+        """Only a trajectory setpoint (or none) steers by position."""
         direct = self.direct
         return direct is None or int(direct[SP_KIND]) == SetpointKind.TRAJECTORY
 
@@ -34,6 +35,7 @@ class OffboardMode(NavMode):
             self.direct = row
 
     def denied(self) -> str | None:
+        """Without a live stream (>= 2 Hz) offboard cannot start."""
         if self.latest is None or not (self.alive and self.start_ok):
             return "Offboard denied: no setpoint stream (>= 2 Hz) yet"
         return None
@@ -52,6 +54,7 @@ class OffboardMode(NavMode):
         self.direct = None
 
     def update(self, dt_s: float, height_m: float, sp: np.ndarray) -> None:
+        """React to a lost stream, else write the tracked row as it is."""
         ctx = self.ctx
         if not self.alive:
             ctx.commander.offboard_lost()

@@ -14,6 +14,8 @@ from sitl.physics.state import POS_D
 
 
 class RtlPhase(Enum):
+    """Where an RTL is."""
+
     CLIMB = "climb"
     RETURN = "return"
     LAND = "land"
@@ -53,14 +55,17 @@ class RtlMode(NavMode):
     """AUTO.RTL: the phases, reported as LANDING once descending at home."""
 
     def enter(self) -> None:
+        """Start climbing."""
         self.ctx.rtl.begin()
 
     @property
     def landed_state(self) -> LandedState:  # type: ignore[override]
+        """LANDING once descending at home."""
         return LandedState.LANDING if self.ctx.rtl.phase is RtlPhase.LAND else \
             LandedState.IN_AIR
 
     def update(self, dt_s: float, height_m: float, sp: np.ndarray) -> None:
+        """Fly the phase's line (descending in the last); next phase at its end."""
         ctx = self.ctx
         g, rtl = ctx.guidance, ctx.rtl
         if not g.track(dt_s, height_m, sp):

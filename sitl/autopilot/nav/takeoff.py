@@ -25,6 +25,7 @@ class TakeoffMode(NavMode):
         g.start_line(pos, vel if not st.landed else np.zeros(3), target)
 
     def update(self, dt_s: float, height_m: float, sp: np.ndarray) -> None:
+        """Climb (never idle on the ground); "Takeoff complete" and Hold once there."""
         ctx = self.ctx
         g, est = ctx.guidance, ctx.state.est
         g.track(dt_s, height_m, sp, idle_on_ground=False)
