@@ -38,15 +38,15 @@ def execute(sim: Simulation, i: int, cmd: c.Command) -> CommandResult:
             return ap.terminate()
         case c.Reboot():
             if ap.armed:
-                return ap._refuse(Refusal.DENIED, "Reboot denied: vehicle armed")
+                return ap.refuse(Refusal.DENIED, "Reboot denied: vehicle armed")
             sim.reset_vehicle(i)
             return CommandResult.ok()
         case c.InjectFailure(unit=unit, type=ftype, instance=inst, value=value):
             if int(sim.params[i]["SYS_FAILURE_EN"]) != 1:  # PX4's mavlink receiver: DENIED
-                return ap._refuse(Refusal.DENIED,
-                                  "Failure injection disabled: set SYS_FAILURE_EN 1")
+                return ap.refuse(Refusal.DENIED,
+                                 "Failure injection disabled: set SYS_FAILURE_EN 1")
             res = inject_failure(sim, i, unit, ftype, inst, value)
-            return res if res.accepted else ap._refuse(res.refusal or Refusal.DENIED, res.reason)
+            return res if res.accepted else ap.refuse(res.refusal or Refusal.DENIED, res.reason)
         case c.Hold():
             return ap.hold()
         case c.Direct(kind=kind, fields=fields):
@@ -55,7 +55,7 @@ def execute(sim: Simulation, i: int, cmd: c.Command) -> CommandResult:
             return _set_param(sim, i, name, value)
         case c.ResetParams():
             if ap.armed:
-                return ap._refuse(Refusal.DENIED, "Parameter reset denied: vehicle armed")
+                return ap.refuse(Refusal.DENIED, "Parameter reset denied: vehicle armed")
             sim.params[i].reset(keep=("MAV_SYS_ID",))
             return CommandResult.ok()
         case c.SetMissionCurrent(seq=seq):
@@ -71,9 +71,9 @@ def _set_param(sim: Simulation, i: int, name: str, value: float) -> CommandResul
     params = sim.params[i]
     ap = sim.autopilots[i]
     if name not in params:
-        return ap._refuse(Refusal.DENIED, f"Param set denied: unknown parameter {name}")
+        return ap.refuse(Refusal.DENIED, f"Param set denied: unknown parameter {name}")
     try:
         params.set(name, value)
     except ParamError as exc:
-        return ap._refuse(Refusal.DENIED, str(exc))
+        return ap.refuse(Refusal.DENIED, str(exc))
     return CommandResult.ok()
