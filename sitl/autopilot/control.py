@@ -134,10 +134,176 @@ def _finite(v):
 
 
 @njit(cache=True)
+def _direct_rotors(kind: int, s: np.ndarray, c: np.ndarray, nr: int, speed_min: float,
+                   speed_max: float, rotor_out: np.ndarray) -> None:
+    """Off, idle or raw rotor speeds: no cascade, its memory cleared."""
+    for j in range(C_DIM):
+        c[j] = 0.0
+    for k in range(nr):
+        if kind == K_OFF:
+            rotor_out[k] = 0.0
+        elif kind == K_IDLE:
+            rotor_out[k] = speed_min
+        else:
+            v = s[_SP_ROT + k]
+            rotor_out[k] = min(speed_max, max(0.0, v)) if _finite(v) else 0.0
+
+
+@njit(cache=True)
+def _velocity_demand(x: np.ndarray, s: np.ndarray, g: np.ndarray, vsp: np.ndarray) -> None:
+    """Position P + velocity feed-forward -> velocity demand, within the speed limits."""
+    for j in range(3):
+        ps = s[_SP_POS + j]
+        vf = s[_SP_VEL + j]
+        if _finite(ps):
+            vsp[j] = (vf if _finite(vf) else 0.0) + g[_G_PP + j] * (ps - x[POS_N + j])
+        else:
+            vsp[j] = vf if _finite(vf) else math.nan
+    if _finite(vsp[0]) and _finite(vsp[1]):
+        h = math.sqrt(vsp[0] ** 2 + vsp[1] ** 2)
+        if h > g[G_VEL_MAX_XY]:
+            vsp[0] *= g[G_VEL_MAX_XY] / h
+            vsp[1] *= g[G_VEL_MAX_XY] / h
+    if _finite(vsp[2]):
+        vsp[2] = min(g[G_VEL_MAX_DN], max(-g[G_VEL_MAX_UP], vsp[2]))
+
+
+@njit(cache=True)
+def _acceleration_demand(x: np.ndarray, s: np.ndarray, g: np.ndarray, c: np.ndarray,
+                         o: np.ndarray, vsp: np.ndarray, valid: bool, dt_s: float,
+                         acc: np.ndarray, err: np.ndarray) -> None:
+    """Velocity PID (D on the measured acceleration) -> acceleration demand."""
+    for j in range(3):
+        af = s[_SP_ACC + j]
+        a = af if _finite(af) else 0.0
+        if _finite(vsp[j]):
+            err[j] = vsp[j] - x[VEL_N + j]
+            a += g[_G_VP + j] * err[j] + c[_C_VI + j]
+            if valid:
+                a -= g[_G_VD + j] * (x[VEL_N + j] - c[_C_PV + j]) / dt_s
+        acc[j] = a
+        o[_O_VEL + j] = vsp[j]
+
+
+@njit(cache=True)
+def _velocity_integrators(g: np.ndarray, c: np.ndarray, vsp: np.ndarray, err: np.ndarray,
+                          tilt_limited: bool, sat_hi: bool, sat_lo: bool, grav: float,
+                          dt_s: float) -> None:
+    """Velocity integrators with anti-windup."""
+    for j in range(3):
+        if not _finite(vsp[j]):
+            continue
+        if j < 2 and tilt_limited:
+            continue
+        if j == 2 and ((sat_hi and err[2] < 0.0) or (sat_lo and err[2] > 0.0)):
+            continue
+        # integrate less for large errors (steps), so a step does not wind it up
+        f = 1.0 - err[j] * err[j]
+        if f <= 0.0:
+            continue
+        c[_C_VI + j] += f * g[_G_VI + j] * err[j] * dt_s
+        lim = grav if j == 2 else grav * math.tan(g[G_TILT_MAX])
+        c[_C_VI + j] = min(lim, max(-lim, c[_C_VI + j]))
+
+
+@njit(cache=True)
+def _attitude_from_thrust(x: np.ndarray, s: np.ndarray, bz0: float, bz1: float, bz2: float,
+                          qd: np.ndarray) -> None:
+    """Attitude setpoint from the thrust direction (body z) and the yaw demand."""
+    ys = s[SP_YAW]
+    yaw = ys if _finite(ys) else x[YAW]
+    yc0, yc1 = -math.sin(yaw), math.cos(yaw)
+    xb0 = yc1 * bz2
+    xb1 = -yc0 * bz2
+    xb2 = yc0 * bz1 - yc1 * bz0
+    nx = math.sqrt(xb0 * xb0 + xb1 * xb1 + xb2 * xb2)
+    xb0, xb1, xb2 = xb0 / nx, xb1 / nx, xb2 / nx
+    yb0 = bz1 * xb2 - bz2 * xb1
+    yb1 = bz2 * xb0 - bz0 * xb2
+    yb2 = bz0 * xb1 - bz1 * xb0
+    qd[0], qd[1], qd[2], qd[3] = dcm_to_quat(xb0, yb0, bz0, xb1, yb1, bz1, xb2, yb2, bz2)
+
+
+@njit(cache=True)
+def _trajectory(x: np.ndarray, s: np.ndarray, g: np.ndarray, c: np.ndarray, o: np.ndarray,
+                m: float, grav: float, t_max: float, valid: bool, dt_s: float,
+                qd: np.ndarray) -> float:
+    """Position/velocity/acceleration setpoint -> attitude setpoint (into qd) and the
+    collective thrust (returned, N)."""
+    vsp = np.empty(3)
+    _velocity_demand(x, s, g, vsp)
+    acc = np.empty(3)
+    err = np.zeros(3)
+    _acceleration_demand(x, s, g, c, o, vsp, valid, dt_s, acc, err)
+    # --- acceleration -> thrust direction (tilt-limited) and collective thrust
+    bz0, bz1, bz2 = -acc[0], -acc[1], grav
+    nrm = math.sqrt(bz0 * bz0 + bz1 * bz1 + bz2 * bz2)
+    bz0, bz1, bz2 = bz0 / nrm, bz1 / nrm, bz2 / nrm
+    tilt_limited = False
+    tilt = math.acos(min(1.0, bz2))
+    if tilt > g[G_TILT_MAX]:
+        hn = math.sqrt(bz0 * bz0 + bz1 * bz1)
+        st = math.sin(g[G_TILT_MAX])
+        bz0, bz1, bz2 = bz0 / hn * st, bz1 / hn * st, math.cos(g[G_TILT_MAX])
+        tilt_limited = True
+    thrust = m * (grav - acc[2]) / bz2
+    thr_lo = g[G_THR_MIN] * t_max
+    thr_hi = g[G_THR_MAX] * t_max
+    sat_hi = thrust >= thr_hi
+    sat_lo = thrust <= thr_lo
+    thrust = min(thr_hi, max(thr_lo, thrust))
+    _velocity_integrators(g, c, vsp, err, tilt_limited, sat_hi, sat_lo, grav, dt_s)
+    for j in range(3):
+        o[_O_ACC + j] = acc[j]
+    _attitude_from_thrust(x, s, bz0, bz1, bz2, qd)
+    return thrust
+
+
+@njit(cache=True)
+def _rate_control(x: np.ndarray, g: np.ndarray, c: np.ndarray, p: np.ndarray,
+                  rates_sp: np.ndarray, valid: bool, dt_s: float, mix_m: np.ndarray, nr: int,
+                  thrust: float, speed_min: float, speed_max: float, rotor_out: np.ndarray,
+                  o: np.ndarray) -> None:
+    """Rate PID (D on the measured rate) -> torque demand -> mixer -> rotor speeds."""
+    ang = np.empty(3)
+    rerr = np.empty(3)
+    for j in range(3):
+        w = x[WX + j]
+        rerr[j] = rates_sp[j] - w
+        a = g[_G_RP + j] * rerr[j] + c[_C_RI + j]
+        if valid:
+            a -= g[_G_RD + j] * (w - c[_C_PR + j]) / dt_s
+        ang[j] = a
+    tx = ang[0] * p[P_IXX]
+    ty = ang[1] * p[P_IYY]
+    tz = ang[2] * p[P_IZZ]
+    sat_rp, sat_yaw = mix(mix_m, nr, thrust, tx, ty, tz, speed_min, speed_max, rotor_out)
+    for j in range(3):
+        if (j < 2 and sat_rp) or (j == 2 and sat_yaw):
+            continue  # anti-windup: do not integrate into saturation
+        # PX4's i-factor: integrate less for large errors (from 400 deg/s on)
+        f = 1.0 - (rerr[j] / 6.98) ** 2
+        if f > 0.0:
+            c[_C_RI + j] += f * g[_G_RI + j] * rerr[j] * dt_s
+            lim = g[_G_RL + j]
+            c[_C_RI + j] = min(lim, max(-lim, c[_C_RI + j]))
+    for j in range(3):
+        c[_C_PR + j] = x[WX + j]
+        c[_C_PV + j] = x[VEL_N + j]
+    c[C_PREV_VALID] = 1.0
+    o[O_THRUST_N] = thrust
+    o[_O_TQ] = tx
+    o[_O_TQ + 1] = ty
+    o[_O_TQ + 2] = tz
+    o[O_SAT_RP] = 1.0 if sat_rp else 0.0
+    o[O_SAT_YAW] = 1.0 if sat_yaw else 0.0
+
+
+@njit(cache=True)
 def update(est: np.ndarray, sp: np.ndarray, gains: np.ndarray, params: np.ndarray,
            mix_m: np.ndarray, n_rotors: np.ndarray, speed_min: np.ndarray,
-           speed_max: np.ndarray, thrust_max: np.ndarray, mem: np.ndarray, dt_s: float, rotor_out: np.ndarray,
-           out: np.ndarray) -> None:
+           speed_max: np.ndarray, thrust_max: np.ndarray, mem: np.ndarray, dt_s: float,
+           rotor_out: np.ndarray, out: np.ndarray) -> None:
     """One control tick for every vehicle: rotor speeds into rotor_out, targets into out."""
     rates_sp = np.empty(3)
     q = np.empty(4)
@@ -146,7 +312,6 @@ def update(est: np.ndarray, sp: np.ndarray, gains: np.ndarray, params: np.ndarra
         x = est[i]
         s = sp[i]
         g = gains[i]
-        p = params[i]
         c = mem[i]
         o = out[i]
         nr = n_rotors[i]
@@ -156,101 +321,16 @@ def update(est: np.ndarray, sp: np.ndarray, gains: np.ndarray, params: np.ndarra
         o[O_SAT_RP] = 0.0
         o[O_SAT_YAW] = 0.0
         if kind == K_OFF or kind == K_IDLE or kind == K_ROTORS:
-            for j in range(C_DIM):
-                c[j] = 0.0
-            for k in range(nr):
-                if kind == K_OFF:
-                    rotor_out[i, k] = 0.0
-                elif kind == K_IDLE:
-                    rotor_out[i, k] = speed_min[i]
-                else:
-                    v = s[_SP_ROT + k]
-                    rotor_out[i, k] = min(speed_max[i], max(0.0, v)) if _finite(v) else 0.0
+            _direct_rotors(kind, s, c, nr, speed_min[i], speed_max[i], rotor_out[i])
             continue
-        m = p[P_MASS]
-        grav = p[P_GRAVITY]
         t_max = thrust_max[i]
         q[0], q[1], q[2], q[3] = x[Q_W], x[Q_X], x[Q_Y], x[Q_Z]
         valid = c[C_PREV_VALID] > 0.5
         thrust = 0.0
         yawrate_ff = 0.0
         if kind == K_TRAJ:
-            # --- position P + velocity feed-forward -> velocity demand
-            vsp = np.empty(3)
-            for j in range(3):
-                ps = s[_SP_POS + j]
-                vf = s[_SP_VEL + j]
-                if _finite(ps):
-                    vsp[j] = (vf if _finite(vf) else 0.0) + g[_G_PP + j] * (ps - x[POS_N + j])
-                else:
-                    vsp[j] = vf if _finite(vf) else math.nan
-            if _finite(vsp[0]) and _finite(vsp[1]):
-                h = math.sqrt(vsp[0] ** 2 + vsp[1] ** 2)
-                if h > g[G_VEL_MAX_XY]:
-                    vsp[0] *= g[G_VEL_MAX_XY] / h
-                    vsp[1] *= g[G_VEL_MAX_XY] / h
-            if _finite(vsp[2]):
-                vsp[2] = min(g[G_VEL_MAX_DN], max(-g[G_VEL_MAX_UP], vsp[2]))
-            # --- velocity PID (D on the measured acceleration) -> acceleration demand
-            acc = np.empty(3)
-            err = np.zeros(3)
-            for j in range(3):
-                af = s[_SP_ACC + j]
-                a = af if _finite(af) else 0.0
-                if _finite(vsp[j]):
-                    err[j] = vsp[j] - x[VEL_N + j]
-                    a += g[_G_VP + j] * err[j] + c[_C_VI + j]
-                    if valid:
-                        a -= g[_G_VD + j] * (x[VEL_N + j] - c[_C_PV + j]) / dt_s
-                acc[j] = a
-                o[_O_VEL + j] = vsp[j]
-            # --- acceleration -> thrust direction (tilt-limited) and collective thrust
-            bz0, bz1, bz2 = -acc[0], -acc[1], grav
-            nrm = math.sqrt(bz0 * bz0 + bz1 * bz1 + bz2 * bz2)
-            bz0, bz1, bz2 = bz0 / nrm, bz1 / nrm, bz2 / nrm
-            tilt_limited = False
-            tilt = math.acos(min(1.0, bz2))
-            if tilt > g[G_TILT_MAX]:
-                hn = math.sqrt(bz0 * bz0 + bz1 * bz1)
-                st = math.sin(g[G_TILT_MAX])
-                bz0, bz1, bz2 = bz0 / hn * st, bz1 / hn * st, math.cos(g[G_TILT_MAX])
-                tilt_limited = True
-            thrust = m * (grav - acc[2]) / bz2
-            thr_lo = g[G_THR_MIN] * t_max
-            thr_hi = g[G_THR_MAX] * t_max
-            sat_hi = thrust >= thr_hi
-            sat_lo = thrust <= thr_lo
-            thrust = min(thr_hi, max(thr_lo, thrust))
-            # velocity integrators with anti-windup
-            for j in range(3):
-                if not _finite(vsp[j]):
-                    continue
-                if j < 2 and tilt_limited:
-                    continue
-                if j == 2 and ((sat_hi and err[2] < 0.0) or (sat_lo and err[2] > 0.0)):
-                    continue
-                # integrate less for large errors (steps), so a step does not wind it up
-                f = 1.0 - err[j] * err[j]
-                if f <= 0.0:
-                    continue
-                c[_C_VI + j] += f * g[_G_VI + j] * err[j] * dt_s
-                lim = grav if j == 2 else grav * math.tan(g[G_TILT_MAX])
-                c[_C_VI + j] = min(lim, max(-lim, c[_C_VI + j]))
-            for j in range(3):
-                o[_O_ACC + j] = acc[j]
-            # --- attitude setpoint from the thrust direction and the yaw demand
-            ys = s[SP_YAW]
-            yaw = ys if _finite(ys) else x[YAW]
-            yc0, yc1 = -math.sin(yaw), math.cos(yaw)
-            xb0 = yc1 * bz2
-            xb1 = -yc0 * bz2
-            xb2 = yc0 * bz1 - yc1 * bz0
-            nx = math.sqrt(xb0 * xb0 + xb1 * xb1 + xb2 * xb2)
-            xb0, xb1, xb2 = xb0 / nx, xb1 / nx, xb2 / nx
-            yb0 = bz1 * xb2 - bz2 * xb1
-            yb1 = bz2 * xb0 - bz0 * xb2
-            yb2 = bz0 * xb1 - bz1 * xb0
-            qd[0], qd[1], qd[2], qd[3] = dcm_to_quat(xb0, yb0, bz0, xb1, yb1, bz1, xb2, yb2, bz2)
+            thrust = _trajectory(x, s, g, c, o, params[i, P_MASS], params[i, P_GRAVITY], t_max,
+                                 valid, dt_s, qd)
             yr = s[SP_YAWRATE]
             yawrate_ff = yr if _finite(yr) else 0.0
         elif kind == K_ATT:
@@ -271,37 +351,5 @@ def update(est: np.ndarray, sp: np.ndarray, gains: np.ndarray, params: np.ndarra
         for j in range(3):
             rates_sp[j] = min(g[_G_RM + j], max(-g[_G_RM + j], rates_sp[j]))
             o[_O_RATES + j] = rates_sp[j]
-        # --- rate PID (D on the measured rate) -> torque demand
-        ang = np.empty(3)
-        rerr = np.empty(3)
-        for j in range(3):
-            w = x[WX + j]
-            rerr[j] = rates_sp[j] - w
-            a = g[_G_RP + j] * rerr[j] + c[_C_RI + j]
-            if valid:
-                a -= g[_G_RD + j] * (w - c[_C_PR + j]) / dt_s
-            ang[j] = a
-        tx = ang[0] * p[P_IXX]
-        ty = ang[1] * p[P_IYY]
-        tz = ang[2] * p[P_IZZ]
-        sat_rp, sat_yaw = mix(mix_m[i], nr, thrust, tx, ty, tz, speed_min[i], speed_max[i],
-                              rotor_out[i])
-        for j in range(3):
-            if (j < 2 and sat_rp) or (j == 2 and sat_yaw):
-                continue  # anti-windup: do not integrate into saturation
-            # PX4's i-factor: integrate less for large errors (from 400 deg/s on)
-            f = 1.0 - (rerr[j] / 6.98) ** 2
-            if f > 0.0:
-                c[_C_RI + j] += f * g[_G_RI + j] * rerr[j] * dt_s
-                lim = g[_G_RL + j]
-                c[_C_RI + j] = min(lim, max(-lim, c[_C_RI + j]))
-        for j in range(3):
-            c[_C_PR + j] = x[WX + j]
-            c[_C_PV + j] = x[VEL_N + j]
-        c[C_PREV_VALID] = 1.0
-        o[O_THRUST_N] = thrust
-        o[_O_TQ] = tx
-        o[_O_TQ + 1] = ty
-        o[_O_TQ + 2] = tz
-        o[O_SAT_RP] = 1.0 if sat_rp else 0.0
-        o[O_SAT_YAW] = 1.0 if sat_yaw else 0.0
+        _rate_control(x, g, c, params[i], rates_sp, valid, dt_s, mix_m[i], nr, thrust,
+                      speed_min[i], speed_max[i], rotor_out[i], o)
