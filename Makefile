@@ -4,6 +4,9 @@ VENV := .venv
 BIN := $(VENV)/bin
 # Run the suite on both cores unless told otherwise.
 PYTEST_ARGS ?= -n 2 --dist loadgroup
+# An editable install is announced by setuptools with a notice (a UserWarning) that tells a
+# user nothing: keep the install quiet; real errors still fail the command.
+PIP_INSTALL := PYTHONWARNINGS=ignore::UserWarning $(BIN)/python -m pip install -q
 
 .PHONY: run test bench clean
 
@@ -11,12 +14,16 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 
+# make run: the package with what the README's next steps use (the example scripts' MAVSDK,
+# matplotlib for --plot); the distribution was once called "sitl": drop an old install of it
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -q -e .
+	-@$(BIN)/python -m pip uninstall -q -y sitl >/dev/null 2>&1
+	$(PIP_INSTALL) -e '.[plot,examples]'
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -q -e '.[test]'
+	-@$(BIN)/python -m pip uninstall -q -y sitl >/dev/null 2>&1
+	$(PIP_INSTALL) -e '.[test,plot,examples]'
 	touch $@ $(VENV)/.installed
 
 run: $(VENV)/.installed
