@@ -8,6 +8,7 @@ import sys
 
 import pytest
 
+import sitl
 from flight_helpers import ROOT
 
 CONFIGS = sorted((ROOT / "configs").rglob("*.toml"))
@@ -64,8 +65,9 @@ def test_every_readme_command_exists_in_the_cli_help():
 
 def test_help_lists_options_with_defaults_and_version():
     res = _sitl("run", "--help")
-    assert "--speed-factor" in res.stdout and "(default: 1.0)" in res.stdout
-    assert _sitl("--version").stdout.startswith("sitl ")
+    assert "--api-port-base" in res.stdout and "(default: 14540)" in res.stdout
+    assert "$PX4_SIM_SPEED_FACTOR if set, else 1.0" in " ".join(res.stdout.split())
+    assert _sitl("--version").stdout == f"sitl-quadcopter {sitl.__version__}\n"
     assert "check-config" in _sitl("--help").stdout
 
 

@@ -21,10 +21,9 @@ def _mode_bands(ax, data: FlightData, t_end: float) -> None:
 
 def plot_flight(data: FlightData, path: str | Path, title: str = "") -> FlightData:
     """Draw data into one PNG at path; returns the data it was drawn from."""
-    try:
-        import matplotlib
-    except ImportError as exc:  # plotting is an optional extra
-        raise RuntimeError("plotting needs matplotlib: pip install 'sitl[plot]'") from exc
+    from sitl.extras import require
+
+    matplotlib = require("matplotlib", "plot", "plotting")   # an optional extra
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
