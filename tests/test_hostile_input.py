@@ -170,7 +170,7 @@ def _flight_under_fire(tmp_path: Path, frames: list[bytes], label: str,
               f"hold deviation {deviation:.3f} m")
         assert deviation < HOLD_TOL_M
         assert v.proc.poll() is None
-    err = v.proc.stderr.read()
+    err = v.stderr
     assert "Traceback" not in err, err
     assert "err" not in link.counters, link.counters   # no handler raised
     return {**link.counters, "errors_comm": st.errors_comm, "refused": st.errors_count1}

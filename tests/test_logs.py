@@ -92,8 +92,8 @@ def _request_version(c) -> None:
 
 def _stop(v, sig: int) -> tuple[int, str]:
     v.proc.send_signal(sig)
-    rc = v.proc.wait(timeout=20)
-    return rc, v.proc.stderr.read()
+    rc = v.wait_exit(timeout_s=20)
+    return rc, v.stderr
 
 
 def _statustext(c, words: str, seconds: float) -> str | None:

@@ -61,8 +61,8 @@ def test_heartbeat_fields_and_identity():
         assert gps.fix_type == 3 and gps.satellites_visible >= 10
         assert v.proc.poll() is None
         v.proc.send_signal(signal.SIGTERM)
-        assert v.proc.wait(timeout=10) == 0
-        assert "Traceback" not in v.proc.stderr.read()
+        assert v.wait_exit(timeout_s=10) == 0
+        assert "Traceback" not in v.stderr
 
 
 def test_full_parameter_list_is_complete_and_consistent():

@@ -1,6 +1,16 @@
-"""The installed pytest plugin, used the way a user would: a mission test and a failing test."""
+"""The installed pytest plugin, used the way a user would (pytester runs each user test file
+with pytest in a temporary directory): mission tests with the ground truth, STATUSTEXTs, fault
+injection and lockstep; a failing test's report; the shared vehicle's reset."""
 
 from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+from live_vehicle import ROOT, live_vehicle
+
+EXAMPLE = ROOT / "examples" / "test_my_mission.py"
 
 USER_TESTS = '''
 import asyncio
@@ -44,6 +54,12 @@ async def fly_mission(address):
 def test_my_mission(sitl_vehicle):
     north = asyncio.run(asyncio.wait_for(fly_mission(sitl_vehicle.mavsdk_address), 90))
     assert abs(north - 16.0) < 1.5
+    truth = sitl_vehicle.truth()               # the simulator's own state, not telemetry
+    assert abs(truth.pos_ned_m[0] - 16.0) < 1.5 and abs(truth.altitude_m - 5.0) < 0.5
+    assert truth.t_s > 5.0 and truth.speed_mps < 1.0
+    texts = sitl_vehicle.statustexts()
+    assert texts.index("Armed") < texts.index("Mode: AUTO.MISSION") < \
+        texts.index("Mission finished"), texts
 
 
 def test_deliberately_failing(sitl_vehicle):
@@ -145,3 +161,67 @@ def test_plugin_count_gives_a_swarm_and_shared_mode_resets_every_vehicle(pyteste
     result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "--sitl-shared",
                                            "--sitl-count", "3", "--sitl-speed-factor", "5")
     result.assert_outcomes(passed=2)
+
+
+def test_the_documented_user_mission_test_passes_in_lockstep(pytester):
+    """examples/test_my_mission.py (the test docs/testing.md shows) in a directory of its own:
+    a mission, truth and STATUSTEXTs, a motor failure and the crash, on a stepped clock."""
+    pytester.makepyfile(test_my_mission=EXAMPLE.read_text())
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "--sitl-lockstep", "-v")
+    result.assert_outcomes(passed=1)
+
+
+ENV_TESTS = '''
+import os
+
+
+def test_no_fixture_no_environment():
+    assert "MAVLINK20" not in os.environ
+    assert not any(k.startswith("PX4_") for k in os.environ)
+
+
+def test_the_fixture_changes_nothing_either(sitl_vehicle):
+    assert "MAVLINK20" not in os.environ
+    sitl_vehicle.inject_failure("gps", "off")           # the harness's own link at work
+    assert sitl_vehicle.wait_for_statustext("Failure injected: gps off").sysid == 1
+    assert "MAVLINK20" not in os.environ
+'''
+
+
+def test_the_plugin_sets_nothing_in_the_environment(pytester, monkeypatch):
+    monkeypatch.delenv("MAVLINK20", raising=False)
+    pytester.makepyfile(test_env=ENV_TESTS)
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider")
+    result.assert_outcomes(passed=2)
+
+
+def test_a_chatty_vehicle_never_blocks_on_its_output(tmp_path):
+    """5000 refused parameter sets are 5000 console lines (far more than a pipe holds): the
+    harness reads them as they come, so the vehicle keeps answering and nothing is lost."""
+    with live_vehicle(instrumented=True, speed_factor=5.0, log_dir=tmp_path) as v:
+        link = v.command_link()
+        msg = link.M.MAVLink_param_set_message(1, 1, b"NO_SUCH_PARAM", 1.0,
+                                                link.M.MAV_PARAM_TYPE_REAL32)
+        for k in range(5000):
+            link._send(msg)
+            if k % 200 == 0:
+                time.sleep(0.01)   # the vehicle's inbox holds 4096 messages
+        deadline = time.monotonic() + 30
+        while v.statustexts().count("Param set denied: unknown parameter NO_SUCH_PARAM") < 5000:
+            assert time.monotonic() < deadline, len(v.statustexts())
+            time.sleep(0.1)
+        assert link.set_param("SYS_FAILURE_EN", 1) == 1   # still answering at once
+        assert v.proc.poll() is None
+        t0 = v.sim_time_s
+        time.sleep(0.5)
+        assert v.sim_time_s > t0 + 1.0                      # and still flying at x5
+    assert "Traceback" not in v.stderr
+
+
+def test_the_harness_link_silences_every_stream_of_its_link():
+    from sitl.links.mavlink.messages import DEFAULT_RATES_HZ, LinkProfile
+    from sitl.testing.command_link import STREAMS
+    from pymavlink.dialects.v20 import common as mav
+
+    streamed = {mav.mavlink_map[i].msgname for i in DEFAULT_RATES_HZ[LinkProfile.NORMAL]}
+    assert set(STREAMS) == streamed - {"HEARTBEAT"}

@@ -110,7 +110,7 @@ def test_only_the_right_key_changes_state(tmp_path):
         assert _wait(good, "SYS_STATUS", cond=lambda m: m.errors_count2 > before) is not None
         assert _wait(good, "HEARTBEAT", cond=lambda m: m.get_srcSystem() == 1).base_mode \
             & M.MAV_MODE_FLAG_SAFETY_ARMED
-    out = v.proc.stdout.read() + v.proc.stderr.read()
+    out = v.stdout + v.stderr
     assert KEY.hex() not in out and KEY.hex() not in v.ready_line
     tlog = (tmp_path / "logs" / "vehicle1.tlog").read_bytes()
     assert KEY not in tlog and KEY.hex().encode() not in tlog

@@ -1,5 +1,21 @@
-"""Helpers for users' test suites: a live vehicle on free ports, and its pytest plugin."""
+"""Helpers for users' test suites: a live vehicle on free ports, and its pytest plugin.
 
-from sitl.testing.vehicle import LiveVehicle, free_udp_ports, live_vehicle
+Imported lazily, so that loading the pytest plugin costs nothing until a test uses it."""
 
-__all__ = ["LiveVehicle", "free_udp_ports", "live_vehicle"]
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["LiveVehicle", "TruthState", "free_udp_ports", "live_vehicle"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in ("LiveVehicle", "free_udp_ports", "live_vehicle"):
+        from sitl.testing import vehicle
+
+        return getattr(vehicle, name)
+    if name == "TruthState":
+        from sitl.testing.truth import TruthState
+
+        return TruthState
+    raise AttributeError(f"module 'sitl.testing' has no attribute {name!r}")
