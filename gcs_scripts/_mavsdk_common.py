@@ -3,10 +3,16 @@
 from __future__ import annotations
 
 import asyncio
+import sys
 import time
 
-from mavsdk.asyncio import Configuration, ComponentType, Mavsdk
-from mavsdk.logging import log_subscribe
+try:
+    from mavsdk.asyncio import Configuration, ComponentType, Mavsdk
+    from mavsdk.logging import log_subscribe
+except ImportError:   # one line and the command that fixes it, not a traceback
+    print("error: the MAVSDK examples need the mavsdk package (4.x): "
+          "pip install 'sitl-quadcopter[examples]'", file=sys.stderr)
+    raise SystemExit(2) from None
 
 DEFAULT_ADDRESS = "udpin://0.0.0.0:14540"
 
