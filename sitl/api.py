@@ -137,8 +137,8 @@ class Vehicle:
 
     def push(self, force_frd_n: Sequence[float] | None = None,
              moment_frd_nm: Sequence[float] | None = None) -> None:
-        """A constant external force/moment on the body (document 002's r and n), added to the
-        scenario's disturbances; push((0, 0, 0), (0, 0, 0)) removes it."""
+        """A constant external force/moment on the body (the model's r and n, docs/model.md),
+        added to the scenario's disturbances; push((0, 0, 0), (0, 0, 0)) removes it."""
         self._owner.timeline.inject(self.index, force_frd_n, moment_frd_nm)
 
 

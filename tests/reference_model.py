@@ -1,12 +1,11 @@
-"""An independent transcription of the source documents' model, in plain numpy and Python.
+"""An independent transcription of the reference model (docs/model.md), in plain numpy and Python.
 
 Nothing here imports ``sitl``: the tests compare the simulator against these formulas, written
-straight from the documents (../shared/seeds/000_*.txt "Rigid Body Simulation" and
-002_*.txt "Simplified Quadrotor Model", with the typo corrections of the seeds' README).
+term by term as the model states them, per layout, never through sitl's allocation matrix.
 
-Frames: NED world, FRD body, thrust along body -z (document 000).  Document 002's z-up equations
-are used in their FRD form (README of the seeds): tau_x = l(u2 - u4), tau_y = l(u1 - u3),
-tau_z = sigma(-u1 + u2 - u3 + u4), u_i = cT Omega_i^2, sigma = cM / cT.
+Frames: NED world, FRD body, thrust along body -z.  The state-space form's + layout is used in
+FRD: tau_x = l(u2 - u4), tau_y = l(u1 - u3), tau_z = sigma(-u1 + u2 - u3 + u4),
+u_i = cT Omega_i^2, sigma = cM / cT.
 """
 
 from __future__ import annotations
@@ -21,7 +20,7 @@ CONFIGS = REPO / "configs"
 VEHICLES = CONFIGS / "vehicles"
 SEED_HOVER = CONFIGS / "scenarios" / "seed_hover.toml"
 
-# --- document 000's constants ("Constant Parameters") ------------------------------------------
+# --- the reference vehicle's constants (docs/model.md, "Constants") -----------------------------
 CT = 1.105e-5                 # N / (rad/s)^2
 CM = 2 * 1.779e-7             # N m / (rad/s)^2
 D = 0.225                     # m
@@ -33,9 +32,9 @@ HOVER_SPEED = math.sqrt(MASS * GRAVITY / (4 * CT))
 SQ = math.sqrt(2.0) / 2.0
 
 
-# --- rotor wrenches: the documents' formulas, term by term --------------------------------------
+# --- rotor wrenches: the model's per-layout formulas, term by term ------------------------------
 def wrench_x(o: np.ndarray) -> tuple[float, float, float, float]:
-    """Document 000, X configuration: (f, tau_x, tau_y, tau_z)."""
+    """X layout: (f, tau_x, tau_y, tau_z)."""
     o1, o2, o3, o4 = (float(v) ** 2 for v in o)
     f = CT * (o1 + o2 + o3 + o4)
     tx = D * CT * (SQ * o1 - SQ * o2 - SQ * o3 + SQ * o4)
@@ -45,7 +44,7 @@ def wrench_x(o: np.ndarray) -> tuple[float, float, float, float]:
 
 
 def wrench_plus(o: np.ndarray) -> tuple[float, float, float, float]:
-    """Document 000, + configuration: (f, tau_x, tau_y, tau_z)."""
+    """+ layout: (f, tau_x, tau_y, tau_z)."""
     o1, o2, o3, o4 = (float(v) ** 2 for v in o)
     f = CT * (o1 + o2 + o3 + o4)
     tx = D * CT * (-o2 + o4)
@@ -55,7 +54,7 @@ def wrench_plus(o: np.ndarray) -> tuple[float, float, float, float]:
 
 
 def wrench_doc002(o: np.ndarray) -> tuple[float, float, float, float]:
-    """Document 002, + layout, in FRD, thrust inputs u_i = cT Omega_i^2, sigma = cM / cT."""
+    """The state-space form's + layout in FRD; thrust inputs u_i = cT Omega_i^2, sigma = cM/cT."""
     u1, u2, u3, u4 = (CT * float(v) ** 2 for v in o)
     sigma = CM / CT
     f = u1 + u2 + u3 + u4
@@ -65,12 +64,13 @@ def wrench_doc002(o: np.ndarray) -> tuple[float, float, float, float]:
     return f, tx, ty, tz
 
 
-def gyro_speed_doc000(o: np.ndarray) -> float:
-    """Document 000, appendix C: Omega = -Omega1 + Omega2 - Omega3 + Omega4."""
+def gyro_speed_reference(o: np.ndarray) -> float:
+    """The gyroscopic speed: Omega = -Omega1 + Omega2 - Omega3 + Omega4."""
     return -float(o[0]) + float(o[1]) - float(o[2]) + float(o[3])
 
 
-# vehicle file stem -> (wrench formula, J_RP of that model).  Document 002 has no gyroscopic term.
+# vehicle file stem -> (wrench formula, J_RP of that model).  The state-space form has no
+# gyroscopic term.
 LAYOUTS = {
     "seed_x": (wrench_x, JRP),
     "seed_plus": (wrench_plus, JRP),
@@ -80,7 +80,7 @@ LAYOUTS = {
 
 # --- rotations ---------------------------------------------------------------------------------
 def rot_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """Document 000's R_b^e = Z(psi) Y(theta) X(phi), as the product of the three matrices."""
+    """R = Z(psi) Y(theta) X(phi), FRD to NED, as the product of the three matrices."""
     cf, sf = math.cos(roll), math.sin(roll)
     ct, st = math.cos(pitch), math.sin(pitch)
     cp, sp = math.cos(yaw), math.sin(yaw)
@@ -121,7 +121,7 @@ def quat_to_rot(q: np.ndarray) -> np.ndarray:
 
 
 def rot_to_euler(r: np.ndarray) -> np.ndarray:
-    """Z-Y-X angles (roll, pitch, yaw) read off document 000's matrix entries."""
+    """Z-Y-X angles (roll, pitch, yaw) read off the matrix entries."""
     return np.array([
         math.atan2(r[2, 1], r[2, 2]),
         -math.asin(max(-1.0, min(1.0, r[2, 0]))),
@@ -130,7 +130,7 @@ def rot_to_euler(r: np.ndarray) -> np.ndarray:
 
 
 def euler_rate_matrix(roll: float, pitch: float) -> np.ndarray:
-    """Document 000, appendix D: M^-1, Euler-angle rates from body rates."""
+    """M^-1: Euler-angle rates from body rates."""
     sf, cf = math.sin(roll), math.cos(roll)
     tt, ct = math.tan(pitch), math.cos(pitch)
     return np.array([[1.0, tt * sf, tt * cf], [0.0, cf, -sf], [0.0, sf / ct, cf / ct]])
@@ -151,7 +151,7 @@ class Inputs:
         speeds = np.asarray(speeds, dtype=float)
         self.f, tx, ty, tz = wrench(speeds)
         self.tau = np.array([tx, ty, tz])
-        self.om = gyro_speed_doc000(speeds)
+        self.om = gyro_speed_reference(speeds)
         self.jrp = jrp
         self.r = np.asarray(r, dtype=float)
         self.n = np.asarray(n, dtype=float)
@@ -182,7 +182,7 @@ def quat_rhs(inp: Inputs):
 
 
 def euler_rhs(inp: Inputs):
-    """y = [pos(3), vel(3), euler(3), w(3)];  euler' = M^-1 w (document 000, appendix D)."""
+    """y = [pos(3), vel(3), euler(3), w(3)];  euler' = M^-1 w."""
 
     def rhs(_t: float, y: np.ndarray) -> np.ndarray:
         e = y[6:9]
@@ -220,13 +220,13 @@ def solve_euler(inp: Inputs, pos, vel, euler, w, t_eval, rtol: float = 1e-12,
     return sol.y.T
 
 
-# --- document 000, "Implementation by programming", literally ------------------------------------
+# --- the semi-implicit difference equations, literally ------------------------------------------
 def document_transcription(inp: Inputs, pos, vel, euler, w, dt: float, n_steps: int) -> np.ndarray:
-    """Step the documents' difference equations; returns (n_steps + 1, 12) rows of
+    """Step the model's difference equations; returns (n_steps + 1, 12) rows of
     [x, y, z, vx, vy, vz, phi, theta, psi, wx, wy, wz].
 
     Velocities and body rates from step n; positions from the new velocities; angles from the
-    new rates and the old angles.  Document 002's r and n enter as R r / m and n / I.
+    new rates and the old angles.  The external r and n enter as R r / m and n / I.
     """
     x, y, z = (float(v) for v in pos)
     vx, vy, vz = (float(v) for v in vel)
@@ -243,7 +243,7 @@ def document_transcription(inp: Inputs, pos, vel, euler, w, dt: float, n_steps: 
         cf, sf = math.cos(phi), math.sin(phi)
         ct, st = math.cos(theta), math.sin(theta)
         cp, sp = math.cos(psi), math.sin(psi)
-        # R r of the external force (document 002); zero in document 000
+        # R r of the external force (zero without one)
         ex = ct * cp * r1 + (cp * st * sf - sp * cf) * r2 + (cp * st * cf + sp * sf) * r3
         ey = ct * sp * r1 + (sp * st * sf + cp * cf) * r2 + (sp * st * cf - cp * sf) * r3
         ez = -st * r1 + sf * ct * r2 + cf * ct * r3

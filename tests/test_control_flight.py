@@ -84,7 +84,7 @@ def test_recovers_from_30deg_tilt_and_1rads_rates_without_touching_ground():
 def test_rejects_constant_2N_external_force_and_returns():
     sim = make_sim(pos_ned_m=(0.0, 0.0, -10.0), armed_in_air=True)
     fly(sim, 1.0)
-    sim.bodies.ext_force_frd_n[0] = (2.0, 0.0, 0.0)      # document 002's r, body frame
+    sim.bodies.ext_force_frd_n[0] = (2.0, 0.0, 0.0)      # the model's external force r, body frame
     r = fly(sim, 20.0)
     off = np.hypot(r["x"][:, POS_N], r["x"][:, POS_E])
     assert off.max() <= 1.0

@@ -104,7 +104,7 @@ def test_inject_failure_pymavlink_gated_by_sys_failure_en(tmp_path):
             _inject(c, M.FAILURE_UNIT_SENSOR_GPS, M.FAILURE_TYPE_DELAYED)
             assert _ack(c, M.MAV_CMD_INJECT_FAILURE).result == M.MAV_RESULT_UNSUPPORTED
 
-            # PX4 motor 1 is the front-right rotor = rotor 2 of document 000's numbering; its
+            # PX4 motor 1 is the front-right rotor = rotor 2 of the vehicle file's numbering; its
             # output (SERVO_OUTPUT_RAW in PX4 order) drops to the stopped value
             _inject(c, M.FAILURE_UNIT_SYSTEM_MOTOR, M.FAILURE_TYPE_OFF, 1)
             assert _ack(c, M.MAV_CMD_INJECT_FAILURE).result == M.MAV_RESULT_ACCEPTED

@@ -111,7 +111,7 @@ def test_ground_is_per_vehicle_in_a_batch():
 
 
 def test_scenario_ground_switch(tmp_path):
-    """`ground = true` in [run] puts the ground at home (z = 0); the documents' case has none."""
+    """`ground = true` in [run] puts the ground at home (z = 0); the reference case has none."""
     text = SEED_HOVER.read_text()
     text = text.replace('"../vehicles/seed_x.toml"', f'"{SEED_HOVER.parent.parent}/vehicles/seed_x.toml"')
     text = text.replace("[557.142, 557.142, 557.142, 557.142]", "[100.0, 100.0, 100.0, 100.0]")

@@ -1,4 +1,5 @@
-"""Rotor layouts: each preset reproduces its document's formulas; the allocation round-trips."""
+"""Rotor layouts: each preset reproduces the model's formulas (docs/model.md); the allocation
+round-trips."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from reference_model import CM, CT, D, LAYOUTS, gyro_speed_doc000
+from reference_model import CM, CT, D, LAYOUTS, gyro_speed_reference
 from sitl.physics.kernels import rotor_wrench
 from sitl.physics.layout import (
     CCW, CW, LayoutPreset, Rotor, allocation_matrix, gyro_coefficients, mixing_matrix,
@@ -35,18 +36,18 @@ def _check_wrench(stem: str, speeds: list[float]) -> None:
 @pytest.mark.parametrize("stem", STEMS)
 @settings(max_examples=200, deadline=None, database=None)
 @given(speeds=speeds4)
-def test_layout_torques_match_the_documents(stem, speeds):
+def test_layout_torques_match_the_models_formulas(stem, speeds):
     _check_wrench(stem, speeds)
 
 
 @pytest.mark.parametrize("stem", ["seed_x", "seed_plus"])
 @settings(max_examples=100, deadline=None, database=None)
 @given(speeds=speeds4)
-def test_gyroscopic_speed_is_document_000s(stem, speeds):
+def test_gyroscopic_speed_is_the_models(stem, speeds):
     m = model(stem)
     o = np.asarray(speeds)
     om = rotor_wrench(m.alloc, m.gyro, o)[4]
-    assert abs(om - gyro_speed_doc000(o)) <= 1e-12 * (1.0 + np.abs(o).sum())
+    assert abs(om - gyro_speed_reference(o)) <= 1e-12 * (1.0 + np.abs(o).sum())
 
 
 @pytest.mark.parametrize("stem,rotor,signs", [

@@ -29,7 +29,7 @@ def test_custom_mode_encoding_matches_px4():
 
 @pytest.mark.parametrize("vehicle, order", [("seed_x", [1, 3, 0, 2]), ("seed_plus", [1, 3, 0, 2]),
                                             ("seed_plus_doc002", [3, 1, 0, 2])])
-def test_document_rotors_map_onto_px4_motor_order(vehicle, order):
+def test_vehicle_file_rotors_map_onto_px4_motor_order(vehicle, order):
     # PX4 quad-X: 1 front-right, 2 rear-left, 3 front-left, 4 rear-right (quad +: R, L, F, B)
     assert px4.px4_motor_order(model(vehicle).rotors) == order
 
@@ -37,7 +37,7 @@ def test_document_rotors_map_onto_px4_motor_order(vehicle, order):
 def test_servo_output_raw_uses_px4_order_and_pwm_range():
     sim = make_sim()
     take_off(sim, 3.0, settle_s=3.0)
-    sim.bodies.rotor_speed_radps[0] = (100.0, 200.0, 300.0, 400.0)   # document numbering
+    sim.bodies.rotor_speed_radps[0] = (100.0, 200.0, 300.0, 400.0)   # the vehicle file's numbering
     snap = sim.snapshot(0)
     ctx = LinkContext(1, px4.px4_motor_order(sim.models[0].rotors), 0, 488.0, 47.4, 8.5)
     msg = servo_output_raw(snap, ctx)

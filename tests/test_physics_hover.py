@@ -1,4 +1,5 @@
-"""The documents' case (configs/scenarios/seed_hover.toml): hover while yawing at 0.5 rad/s."""
+"""The reference hover case (configs/scenarios/seed_hover.toml, docs/model.md): hover while
+yawing at 0.5 rad/s."""
 
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ def scenario():
     return load_scenario(SEED_HOVER)
 
 
-def test_scenario_is_the_documents_case(scenario):
+def test_scenario_is_the_reference_case(scenario):
     cfg = scenario.config
     assert cfg.initial.position == [0.0, 0.0, -1.0]
     assert cfg.initial.velocity == [0.0, 0.0, 0.0]
@@ -31,7 +32,7 @@ def test_scenario_is_the_documents_case(scenario):
     assert (cfg.run.duration, cfg.run.dt, cfg.run.integrator, cfg.run.ground) == (
         10.0, 0.001, "document", False)
     assert scenario.vehicle_path.name == "seed_x.toml"
-    # the documents' rounded 557.142 is the hover speed sqrt(m g / (4 cT)) to 1e-3 rad/s
+    # the model's rounded 557.142 is the hover speed sqrt(m g / (4 cT)) to 1e-3 rad/s
     assert abs(model("seed_x").hover_speed_radps - HOVER_SPEED) < 1e-12
     assert abs(HOVER_SPEED - 557.142) < 1e-3
 

@@ -16,7 +16,7 @@ from sitl_helpers import bodies, model, row12
 # --- free fall ---------------------------------------------------------------------------------
 @pytest.mark.parametrize("integrator", ["rk4", "document"])
 def test_free_fall(integrator):
-    """No thrust: z = z0 + g t^2 / 2 (rk4, exact for a parabola).  The documents' scheme moves
+    """No thrust: z = z0 + g t^2 / 2 (rk4, exact for a parabola).  The semi-implicit scheme moves
     the position with the new velocity v_n = n g dt, so z_n = z0 + g dt^2 n (n + 1) / 2
     = z0 + g t^2 / 2 + g t dt / 2: exactly that O(dt) error, nothing else."""
     dt, n, z0 = 1e-3, 2000, -100.0
@@ -105,9 +105,9 @@ def test_halving_dt_shrinks_document_error_2x(dynamic_reference):
 
 # --- quaternion form and Euler form ------------------------------------------------------------
 def test_quaternion_and_euler_forms_agree_through_a_60_degree_roll():
-    """rk4 integrates a quaternion; the reference integrates document 000's Euler-angle ODE
+    """rk4 integrates a quaternion; the reference integrates the model's Euler-angle ODE
     (angle rates = M^-1 w); both compared every 10 ms while the roll goes past 60 deg.
-    The documents' scheme (Euler angles) at a small dt follows the same solution."""
+    The semi-implicit scheme (Euler angles) at a small dt follows the same solution."""
     stem = "seed_x"
     speeds = [HOVER_SPEED + 3.0, HOVER_SPEED - 3.0, HOVER_SPEED - 3.0, HOVER_SPEED + 3.0]
     pos, vel, euler, w = (0.0, 0.0, -5.0), (0.0, 0.0, 0.0), (0.0, 0.05, 0.3), (1.5, 0.2, -0.3)

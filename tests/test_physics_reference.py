@@ -1,11 +1,11 @@
 """The simulator against independent solutions of the same equations.
 
 - rk4 against SciPy's DOP853 (rtol = atol = 1e-12) of a quaternion ODE written here from the
-  documents (reference_model.py), to 1e-6 on every state after 1 s;
-- document against a literal transcription of document 000's "Implementation by programming",
+  model (reference_model.py), to 1e-6 on every state after 1 s;
+- document against a literal transcription of the model's semi-implicit difference equations,
   to 1e-9 on every state at every step.
 
-The wrench comes from the documents' per-layout formulas, never from sitl's allocation.
+The wrench comes from the model's per-layout formulas, never from sitl's allocation.
 """
 
 from __future__ import annotations
@@ -21,13 +21,14 @@ from sitl.physics.state import QUAT
 from sitl_helpers import bodies, model, row12, row16
 
 # (vehicle, rotor speeds, position, velocity, euler, body rates, r, n): unequal speeds, rates on
-# all axes, both of document 000's layouts and document 002's with an external force and moment.
+# all axes, the X and + layouts, and the state-space form's + layout with an external force
+# and moment.
 CASES = {
     "x": ("seed_x", [580.0, 540.0, 565.0, 550.0], (0.1, -0.2, 0.3), (0.5, -0.3, 0.2),
           (0.2, -0.1, 0.5), (1.2, -0.7, 0.9), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
     "plus": ("seed_plus", [530.0, 575.0, 545.0, 560.0], (0.0, 0.0, -2.0), (-0.4, 0.6, -0.1),
              (-0.3, 0.25, -1.0), (-0.9, 1.1, -0.6), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
-    "doc002_r_n": ("seed_plus_doc002", [570.0, 548.0, 556.0, 561.0], (1.0, 2.0, -3.0),
+    "plus_doc002_r_n": ("seed_plus_doc002", [570.0, 548.0, 556.0, 561.0], (1.0, 2.0, -3.0),
                    (0.2, 0.1, -0.3), (0.15, 0.2, 2.0), (0.7, 0.8, -1.3), (0.4, -0.3, 0.8),
                    (0.02, -0.015, 0.01)),
     "x_fast_spin": ("seed_x", [600.0, 500.0, 610.0, 520.0], (0.0, 0.0, -10.0), (2.0, 1.0, -1.0),
@@ -36,7 +37,7 @@ CASES = {
 
 
 @pytest.mark.parametrize("stem", ["seed_x", "seed_plus", "seed_plus_doc002"])
-def test_vehicle_files_carry_the_documents_constants(stem):
+def test_vehicle_files_carry_the_models_constants(stem):
     m = model(stem)
     assert m.mass_kg == MASS and m.gravity_mps2 == GRAVITY
     assert m.inertia_kgm2 == tuple(INERTIA)

@@ -133,7 +133,7 @@ class SensorNoiseConfig(_Strict):
 
 
 class DisturbanceConfig(_Strict):
-    """Document 002's external force r and moment n, in FRD, over [start, end) s."""
+    """The model's external force r and moment n (docs/model.md), in FRD, over [start, end) s."""
 
     start: NonNegFloat = 0.0
     end: PositiveFloat = 1e12

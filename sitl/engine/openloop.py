@@ -1,4 +1,4 @@
-"""The documents' open-loop case: constant rotor speeds, one row of state per step."""
+"""The open-loop case of docs/model.md: constant rotor speeds, one row of state per step."""
 
 from __future__ import annotations
 

@@ -19,7 +19,7 @@ PARALLEL_MIN_VEHICLE_STEPS = 1024
 
 
 class Integrator(str, Enum):
-    """Stepping schemes: the documents' semi-implicit Euler, or RK4 on a quaternion."""
+    """Stepping schemes: the reference model's semi-implicit Euler, or RK4 on a quaternion."""
 
     DOCUMENT = "document"
     RK4 = "rk4"

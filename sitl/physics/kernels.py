@@ -1,14 +1,14 @@
-"""Document 000's rigid body (with document 002's external force r and moment n), stepped in place.
+"""The rigid body of docs/model.md (with its external force r and moment n), stepped in place.
 
 One implementation serves one vehicle and N vehicles: every kernel loops over the rows of the
 (N, STATE_DIM) state array defined in :mod:`sitl.physics.state`.
 
 Equations (NED world, FRD body, thrust along body -z):
     pos' = vel
-    vel' = g e3 + R (-f e3 + r) / m                       (Newton; r in FRD, document 002)
+    vel' = g e3 + R (-f e3 + r) / m                       (Newton; r in FRD)
     I w' = tau + G + n - w x I w,  G = (-J_RP w_y Om, J_RP w_x Om, 0)   (Euler + gyroscopic term)
 with f, tau = A @ Omega_k**2 (the layout's allocation) and Om = sum(gyro_k * Omega_k)
-(document 000: Om = -Om1 + Om2 - Om3 + Om4).
+(four-rotor presets: Om = -Om1 + Om2 - Om3 + Om4).
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ def rotor_wrench(alloc: np.ndarray, gyro: np.ndarray, rotor_speed: np.ndarray) -
 def angular_acceleration(p: np.ndarray, wx: float, wy: float, wz: float,
                          tx: float, ty: float, tz: float, om: float,
                          nx: float, ny: float, nz: float) -> tuple:
-    """Document 000's Euler equation with the gyroscopic term, plus document 002's moment n."""
+    """Euler's equation with the gyroscopic term, plus the external moment n."""
     ixx, iyy, izz, jrp = p[P_IXX], p[P_IYY], p[P_IZZ], p[P_JRP]
     ax = (tx + wy * wz * (iyy - izz) - jrp * wy * om + nx) / ixx
     ay = (ty + wz * wx * (izz - ixx) + jrp * wx * om + ny) / iyy
@@ -117,7 +117,7 @@ def _step_rk4(p, x, f, tx, ty, tz, om, fext, mext, dt, k1, k2, k3, k4, tmp, dcm)
 
 @njit(cache=True)
 def _step_document(p, x, f, tx, ty, tz, om, fext, mext, dt, dcm):
-    """The documents' "Implementation by programming", term by term.
+    """The reference model's semi-implicit difference equations (docs/model.md), term by term.
 
     Velocities and rates from step n; positions from the new velocities; Euler angles from the
     new rates and the old angles.  The quaternion is derived from the new angles.

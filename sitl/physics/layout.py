@@ -3,13 +3,14 @@
 A rotor is its position in the FRD body plane and its spin direction.  Thrust u_k = cT * Omega_k**2
 acts along body -z at (x_k, y_k), so it produces tau_x = -y_k u_k and tau_y = x_k u_k; its drag
 torque on the body is spin_k * cM * Omega_k**2 about body z (spin +1 = counter-clockwise seen from
-above).  Document 000's gyroscopic speed is Om = sum(-spin_k * Omega_k).
+above).  The gyroscopic speed is Om = sum(-spin_k * Omega_k).
 
-Presets (rotor numbering of the documents, converted to NED/FRD):
-- ``x``: document 000's X layout: 1 front-left, 2 front-right, 3 rear-right, 4 rear-left;
+Presets (the vehicle files' rotor numbering, NED/FRD; docs/model.md):
+- ``x``: X layout: 1 front-left, 2 front-right, 3 rear-right, 4 rear-left;
   1 and 3 counter-clockwise.
-- ``plus``: document 000's + layout: 1 front, 2 right, 3 rear, 4 left; 1 and 3 counter-clockwise.
-- ``plus_doc002``: document 002's + layout: 1 front, 2 left, 3 rear, 4 right; 1 and 3 clockwise.
+- ``plus``: + layout: 1 front, 2 right, 3 rear, 4 left; 1 and 3 counter-clockwise.
+- ``plus_doc002``: the state-space form's + layout: 1 front, 2 left, 3 rear, 4 right;
+  1 and 3 clockwise.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ CW = -1
 
 
 class LayoutPreset(str, Enum):
-    """Named rotor layouts of the source documents."""
+    """Named rotor layouts (docs/model.md)."""
 
     X = "x"
     PLUS = "plus"
@@ -68,7 +69,7 @@ def allocation_matrix(rotors: tuple[Rotor, ...], ct: float, cm: float) -> np.nda
 
 
 def gyro_coefficients(rotors: tuple[Rotor, ...]) -> np.ndarray:
-    """g (R,): document 000's gyroscopic speed Om = g @ Omega."""
+    """g (R,): the gyroscopic speed Om = g @ Omega."""
     return np.array([-float(r.spin) for r in rotors])
 
 

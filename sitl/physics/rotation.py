@@ -13,7 +13,7 @@ from numba import njit
 
 @njit(cache=True)
 def euler_to_quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    """q_ned_frd of R = Z(yaw) Y(pitch) X(roll) (document 000's rotation matrix)."""
+    """q_ned_frd of R = Z(yaw) Y(pitch) X(roll) (docs/model.md's rotation matrix)."""
     cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
     cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
     cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
@@ -52,7 +52,7 @@ def quat_to_dcm(w: float, x: float, y: float, z: float, out: np.ndarray) -> None
 
 @njit(cache=True)
 def euler_to_dcm(roll: float, pitch: float, yaw: float, out: np.ndarray) -> None:
-    """Fill out (3x3) with document 000's R_b^e = Z(yaw) Y(pitch) X(roll), term by term."""
+    """Fill out (3x3) with R_ned_frd = Z(yaw) Y(pitch) X(roll), term by term."""
     cf, sf = math.cos(roll), math.sin(roll)
     ct, st = math.cos(pitch), math.sin(pitch)
     cp, sp = math.cos(yaw), math.sin(yaw)

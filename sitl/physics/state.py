@@ -6,8 +6,8 @@ every kernel indexes it through the constants below, never through bare numbers.
 Frames: position and velocity in the local NED world frame, attitude as the scalar-first
 quaternion q_ned_frd (rotates FRD body vectors into NED) *and* as Z-Y-X Euler angles
 (roll, pitch, yaw; yaw is not wrapped), body rates in FRD.  One of the two attitude forms is
-integrated (Euler angles by the documents' scheme, the quaternion by RK4) and the other one is
-derived from it after every step, so both are always valid.
+integrated (Euler angles by the reference model's scheme, the quaternion by RK4) and the other
+one is derived from it after every step, so both are always valid.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ P_GRAVITY = 1     # m/s^2, acting along +D
 P_IXX = 2         # kg m^2 (principal axes = FRD body axes)
 P_IYY = 3
 P_IZZ = 4
-P_JRP = 5         # kg m^2, rotor + propeller inertia of document 000's gyroscopic torque
+P_JRP = 5         # kg m^2, rotor + propeller inertia of the gyroscopic torque
 PARAM_DIM = 6
 
 # --- wrench rows of the allocation matrix ----------------------------------------------------

@@ -20,7 +20,7 @@ from benchlib import Figures  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 SIM_S = 60.0
-TARGET = 100.0   # issue 6: >= 100x real time, one closed-loop vehicle, free run
+TARGET = 100.0   # target: >= 100x real time, one closed-loop vehicle, free run
 
 
 def ratio(integrator: Integrator, noise: bool) -> float:

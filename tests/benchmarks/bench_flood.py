@@ -5,7 +5,7 @@ link streaming to a listener that counts the packets per message id.  Two window
 each: quiet, then flooded by another process (COMMAND_LONG, each one different so that every
 one is decoded, acted on and acknowledged, and SET_POSITION_TARGET_LOCAL_NED).  Figures: the
 real-time ratio (simulated / wall time) of each window, the flooded one against the target
->= 0.98 x of the quiet one (issue 8: no more than 2 % slower), and the stream rates (ATTITUDE
+>= 0.98 x of the quiet one (the target: no more than 2 % slower), and the stream rates (ATTITUDE
 100 Hz, LOCAL_POSITION_NED 30 Hz, HIGHRES_IMU 50 Hz on the API link) with and without the flood.
 """
 

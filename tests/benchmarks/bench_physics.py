@@ -39,7 +39,7 @@ DT = 1e-3
 BATCH_STEPS = 10_000
 LOOP_STEPS = 10_000
 FLEET_SIZES = (1, 100, 1000, 10_000)
-TARGET_STEPS_PER_S = 1e6      # issue 6: at N = 10 000
+TARGET_STEPS_PER_S = 1e6      # target (docs/performance.md): at N = 10 000
 FLEET_WORK = 2_000_000          # vehicle-steps per timed fleet run
 MAX_FLIGHT_STEPS = 10_000       # steps per call (10 s of flight), state reset between calls
 

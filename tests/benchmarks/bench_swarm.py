@@ -41,7 +41,7 @@ WALL_S = 4.0            # per timed run
 BISECT_WALL_S = 2.0
 BISECT_STEPS = 3
 MEM_EXTRA = 200
-TARGET_LINKS_N = 100    # issue 6
+TARGET_LINKS_N = 100    # the project's target (docs/performance.md)
 TARGET_HEADLESS_N = 1000
 TARGET_MB_PER_VEHICLE = 2.0
 

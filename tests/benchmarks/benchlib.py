@@ -2,7 +2,7 @@
 
 Every figure is printed as one line with its target (if it has one) and a clear "MISSED by X"
 when below it, and collected as a row {name, value, unit, target, op, met} under "summary" in
-the script's JSON file, from which run_all.py builds the README's Performance table.
+the script's JSON file, from which run_all.py builds the Performance table of docs/performance.md.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@
 
 Each script runs in its own process with this interpreter, in the current directory, writing
 its figures to bench_<name>.json there.  At the end: a markdown table of every figure of every
-JSON file (measured, target, met; for the README's Performance table) and bench_results.json
+JSON file (measured, target, met; for docs/performance.md) and bench_results.json
 with all of them plus the machine (platform, CPUs, Python, date) and the wall times.  The whole
 run is bounded by BUDGET_S.  The exit code is the number of scripts that failed (0: all fine);
 a figure missing its target is reported, not a failure.

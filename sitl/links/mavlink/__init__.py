@@ -1,4 +1,4 @@
-"""MAVLink 2 over UDP/TCP, PX4-flavoured (see ../shared/docs/mavlink-contract.md)."""
+"""MAVLink 2 over UDP/TCP, PX4-flavoured (docs/mavlink.md)."""
 
 import os
 

@@ -270,7 +270,8 @@ class LinkProfile(Enum):
 
 
 _M = mav
-# Hz per message (contract section 3.4; the GCS link with px4-rc.mavlink's SITL overrides)
+# Hz per message: PX4's onboard and normal sets (the GCS link with px4-rc.mavlink's SITL
+# overrides); docs/mavlink.md lists them
 DEFAULT_RATES_HZ: dict[LinkProfile, dict[int, float]] = {
     LinkProfile.ONBOARD: {
         _M.MAVLINK_MSG_ID_ATTITUDE: 100.0, _M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0,

@@ -73,8 +73,8 @@ _PX4_PLUS = (90.0, -90.0, 0.0, 180.0)
 def px4_motor_order(rotors: tuple[Rotor, ...]) -> list[int]:
     """Indices into the vehicle's rotors, in PX4's motor order (identity if not a quad X/+).
 
-    For document 000's X and + layouts this is [2, 4, 1, 3] (1-based); for document 002's +
-    layout [4, 2, 1, 3].
+    For the `x` and `plus` presets this is [2, 4, 1, 3] (1-based); for `plus_doc002`
+    [4, 2, 1, 3] (docs/model.md).
     """
     bearings = [math.degrees(math.atan2(r.y_frd_m, r.x_frd_m)) for r in rotors]
     if len(rotors) != 4:
