@@ -1,4 +1,4 @@
-"""Schemas of the vehicle and scenario files (units in the field descriptions and README)."""
+"""Schemas of the vehicle and scenario files (units: field comments, docs/configuration.md)."""
 
 from __future__ import annotations
 
