@@ -1,8 +1,7 @@
-"""The CLI explains itself, check-config reports, and every command the README shows exists."""
+"""The CLI explains itself and check-config reports (the docs' commands: test_docs.py)."""
 
 from __future__ import annotations
 
-import re
 import subprocess
 import sys
 
@@ -35,32 +34,6 @@ def test_check_config_on_a_broken_file_is_one_error_and_a_hint(tmp_path):
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 2 and "inertia" in lines[0] and str(bad) in lines[0]
     assert lines[1].startswith("hint:") and "Traceback" not in res.stderr
-
-
-def _readme_commands() -> list[list[str]]:
-    text = (ROOT / "README.md").read_text() + (ROOT / "gcs_scripts" / "README.md").read_text()
-    found = []
-    for line in re.findall(r"^(?:\$ )?(sitl [^\n#`|]*)", text, flags=re.M):
-        found.append(line.split())
-    for snippet in re.findall(r"`(sitl [^`]*)`", text):
-        found.append(snippet.split())
-    return found
-
-
-def test_every_readme_command_exists_in_the_cli_help():
-    commands = _readme_commands()
-    assert len(commands) >= 8
-    helps: dict[str, str] = {}
-    for words in commands:
-        sub = words[1]
-        if sub.startswith("-"):
-            continue
-        if sub not in helps:
-            res = _sitl(sub, "--help")
-            assert res.returncode == 0, f"README shows 'sitl {sub}', which the CLI lacks"
-            helps[sub] = res.stdout
-        for option in (w.split("=")[0] for w in words[2:] if w.startswith("--")):
-            assert option in helps[sub], f"README shows {option} for sitl {sub}"
 
 
 def test_help_lists_options_with_defaults_and_version():
