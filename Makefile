@@ -14,8 +14,9 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 
-# make run: the package with what the README's next steps use (the example scripts' MAVSDK,
-# matplotlib for --plot); the distribution was once called "sitl": drop an old install of it
+# make run: the package with what the README's next steps use (MAVSDK for the example
+# scripts, pytest for the fixture, matplotlib for --plot); the distribution was once called
+# "sitl": drop an old install of it
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	-@$(BIN)/python -m pip uninstall -q -y sitl >/dev/null 2>&1
 	$(PIP_INSTALL) -e '.[plot,examples]'
@@ -27,7 +28,7 @@ $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 	touch $@ $(VENV)/.installed
 
 run: $(VENV)/.installed
-	$(BIN)/sitl run
+	$(BIN)/sitl run -v
 
 test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest $(PYTEST_ARGS) tests
