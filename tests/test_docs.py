@@ -299,3 +299,16 @@ def test_the_reference_check_catches_each_kind():
         assert any(p.search(text) for p in FORBIDDEN), text
     for text in ("plus_doc002", "2_000_000 us", "integrator = \"document\""):
         assert not any(p.search(text) for p in FORBIDDEN), text
+
+
+@pytest.mark.parametrize("page, marker", [("autopilot.md", "from sitl.api import Sim"),
+                                          ("testing.md", "with live_vehicle(")])
+def test_docs_python_snippets_run(page, marker):
+    """The in-process API example and the live_vehicle example of the docs, as shown."""
+    block = next(b for b in _blocks(ROOT / "docs" / page, "python") if marker in b)
+    res = subprocess.run([sys.executable, "-c", block], capture_output=True, text=True,
+                         cwd=ROOT, timeout=180)
+    assert res.returncode == 0, (res.stdout, res.stderr)
+    assert "Traceback" not in res.stderr
+    assert ("CommandResult" in res.stdout) if page == "autopilot.md" else \
+        ("udpin://0.0.0.0:" in res.stdout and "Armed" not in res.stdout)
