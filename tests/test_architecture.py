@@ -16,7 +16,7 @@ SITL = ROOT / "sitl"
 # lowest first; the same list, with what each owns, is in docs/architecture.md
 LAYERS = ["physics", "config", "sensors", "autopilot", "engine", "output", "links", "world",
           "api", "testing", "app"]
-TOP_LEVEL = {"__init__": 0, "__main__": len(LAYERS), "presets": 0}
+TOP_LEVEL = {"__init__": 0, "extras": 0, "__main__": len(LAYERS), "presets": 0}
 MAX_FILE_LINES = 400
 MAX_FUNCTION_LINES = 80
 
