@@ -129,13 +129,15 @@ def _check(args: argparse.Namespace, parser: argparse.ArgumentParser):
 
 
 def _build(args: argparse.Namespace, scenario, links, signing_key,
-           beacon: "BootBeacon") -> tuple["Runtime", list[str]]:
+           beacon: "BootBeacon", zen) -> tuple["Runtime", list[str]]:
     from sitl.app.vehicles import LinkPorts, RunOptions, build_runtime
     from sitl.links.mavlink.endpoints import EndpointError
 
     options = RunOptions(
-        instance=args.instance, count=args.count, speed_factor=args.speed_factor,
-        free_run=args.free_run, lockstep=args.lockstep, home=args.home, extra_links=links,
+        instance=args.instance if zen is None or zen.instance is None else zen.instance,
+        count=args.count, speed_factor=args.speed_factor, free_run=args.free_run,
+        lockstep=args.lockstep or (zen is not None and zen.lockstep), home=args.home,
+        extra_links=links,
         log_dir=Path(args.log) if args.log else None, duration_s=args.duration,
         signing_key=signing_key,
         ports=LinkPorts(args.api_port_base, args.api_local_base, args.gcs_port,
@@ -206,7 +208,7 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser,
             raise RunError(str(exc)) from None
     closers: list[Callable[[], None]] = [zen.close] if zen is not None else []
     try:
-        runtime, lines = _build(args, scenario, links, signing_key, beacon)
+        runtime, lines = _build(args, scenario, links, signing_key, beacon, zen)
     except RunError:
         for close in closers:
             close()

@@ -92,6 +92,8 @@ class ZenohRun:
 
         self.world = check_world_name(args.world)
         self.joined = None
+        self.instance: int | None = None   # a world worker's first instance, once joined
+        self.lockstep = False
         if args.connect:   # a worker: a client of the coordinator's router, no listening
             self.session = open_session("client", (), [args.connect, *args.zenoh_connect],
                                         args.zenoh_multicast)
@@ -102,8 +104,8 @@ class ZenohRun:
             except ValueError:
                 self.session.close()
                 raise
-            args.instance = self.joined.instance
-            args.lockstep = True
+            self.instance = self.joined.instance   # the world hands out our instances
+            self.lockstep = True                   # and drives our clock
         else:
             listen = [args.zenoh] if args.zenoh else []
             self.session = open_session("peer", listen, args.zenoh_connect,
