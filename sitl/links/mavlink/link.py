@@ -1,4 +1,5 @@
-"""One MAVLink link of one vehicle: streams on sim time, commands, parameters, heartbeats.
+"""One MAVLink link of one vehicle: streams on sim time, commands, and its services
+(heartbeat, STATUSTEXT, parameters, missions, offboard: ``sitl.links.mavlink.services``).
 
 Threads: the network thread calls ``receive`` (parse, queue) and ``heartbeat_floor``; the
 simulation thread calls ``handle`` (act on a queued message) and ``on_tick`` (streams).  Every
@@ -18,28 +19,26 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mav
 
 from sitl.autopilot import commands as cmds
-from sitl.autopilot.modes import CommandResult, FlightMode, Notice, Refusal
-from sitl.autopilot.parameters import ParamType
+from sitl.autopilot.modes import CommandResult, FlightMode, Refusal
 from sitl.engine import limits
 from sitl.engine.port import VehiclePort
 from sitl.engine.snapshot import VehicleSnapshot
 from sitl.links.mavlink import guard, px4, signing
 from sitl.links.mavlink.codec import Encoder
 from sitl.links.mavlink.endpoints import Endpoint, UdpEndpoint
-from sitl.links.mavlink.messages import BUILDERS, DEFAULT_RATES_HZ, LinkContext, LinkProfile, heartbeat
-from sitl.links.mavlink.missions import MissionService
-from sitl.links.mavlink.offboard import decode_attitude, decode_global, decode_local
-from sitl.links.mavlink.params import MAV_TYPE, ParamTable, decode_value
+from sitl.links.mavlink.messages import BUILDERS, DEFAULT_RATES_HZ, LinkContext, LinkProfile
+from sitl.links.mavlink.services.heartbeat import HeartbeatService
+from sitl.links.mavlink.services.missions import MissionService
+from sitl.links.mavlink.services.offboard import OffboardService
+from sitl.links.mavlink.services.params import ParamService
+from sitl.links.mavlink.services.statustext import StatusTextService
 from sitl.sensors.geo import geodetic_to_ned
 
-HEARTBEAT_PERIOD_S = 1.0
 MAX_DATAGRAM = 1400          # bytes; MAVSDK reads datagrams into a 2048-byte buffer
 DUPLICATE_WINDOW_S = 3.0     # MAVSDK retries a command for about 2 s
 INT32_MAX = 2**31 - 1
 INBOX_MAX = 4096             # queued messages per Runtime inbox; more are dropped and counted
 RECENT_MAX = 1024            # remembered commands for retry detection (oldest forgotten first)
-STATUSTEXT_PER_S = 20        # per link; a flood of refusals must not become a flood of texts
-COUNTER_REPORT_S = 2.0       # at most this often, a STATUSTEXT with changed error counters
 RESULT = {None: mav.MAV_RESULT_ACCEPTED,
           Refusal.TEMPORARILY_REJECTED: mav.MAV_RESULT_TEMPORARILY_REJECTED,
           Refusal.DENIED: mav.MAV_RESULT_DENIED, Refusal.UNSUPPORTED: mav.MAV_RESULT_UNSUPPORTED}
@@ -79,21 +78,19 @@ class MavlinkLink:
         self._earliest_due_us = 0
         self.restore_default_rates()
         self.last_snapshot: VehicleSnapshot | None = None
-        self._last_hb_wall = 0.0
         self._last_state: tuple[bool, FlightMode] | None = None
         self._recent: dict[tuple, tuple[float, int, tuple]] = {}
-        self.params_table: ParamTable | None = None
-        self.missions = MissionService(self.send)
-        self.missions.on_refused = self._refused
         self.stats = guard.new_counters()
         self.signing_key = signing_key
         if signing_key is not None:
             signing.enable_outgoing(self._mav, signing_key, zlib.crc32(name.encode()))
-        self._refusal_told: set[str] = set()
-        self._text_window = (0.0, 0)          # (second started, texts sent in it)
-        self._reported: tuple[int, ...] = ()
-        self._last_report_wall = 0.0
-        self._report_id = 0
+        self.heartbeat = HeartbeatService(self)
+        self.texts = StatusTextService(self)
+        self.params = ParamService(self)
+        self.missions = MissionService(self)
+        self.offboard = OffboardService(self)
+        self.send_heartbeat = self.heartbeat.send
+        self.statustext = self.texts.statustext
 
     # ------------------------------------------------------------------------------ sending
     def send(self, msg: mav.MAVLink_message) -> None:
@@ -103,22 +100,6 @@ class MavlinkLink:
             self.stats["tx"] += 1
             if self.tlog is not None:
                 self.tlog.write(buf)
-
-    def statustext(self, notice: Notice) -> None:
-        now = time.monotonic()
-        start, sent = self._text_window
-        if now - start >= 1.0:
-            start, sent = now, 0
-        if sent >= STATUSTEXT_PER_S:
-            self.stats["tx_suppressed"] += 1
-            return
-        self._text_window = (start, sent + 1)
-        text = notice.text.encode("utf-8")[:50]
-        self.send(mav.MAVLink_statustext_message(int(notice.severity), text, 0, 0))
-
-    def send_heartbeat(self, snap: VehicleSnapshot) -> None:
-        self.send(heartbeat(snap, self.ctx))
-        self._last_hb_wall = time.monotonic()
 
     # -------------------------------------------------------------------------- streaming
     def restore_default_rates(self, msg_id: int | None = None) -> None:
@@ -197,32 +178,9 @@ class MavlinkLink:
         self._earliest_due_us = t_us if earliest is None else earliest
 
     def heartbeat_floor(self) -> None:
-        """Network thread: keep 1 Hz wall-clock heartbeats whatever the simulation does."""
-        snap = self.last_snapshot
-        if snap is not None and time.monotonic() - self._last_hb_wall >= HEARTBEAT_PERIOD_S:
-            self.send_heartbeat(snap)
-        self.report_counters()
-
-    def report_counters(self, force: bool = False) -> None:
-        """A STATUSTEXT with the hostile-input counters when they changed (every
-        COUNTER_REPORT_S at most; also in the tlog)."""
-        now = time.monotonic()
-        if not force and now - self._last_report_wall < COUNTER_REPORT_S:
-            return
-        current = tuple(self.stats[key] for _, key in guard.REPORTED)
-        if current == self._reported and not force:
-            return
-        self._reported = current
-        self._last_report_wall = now
-        text = guard.counters_report(self.name, self.stats).encode()
-        if len(text) > 50 and len(text) % 50 == 0:
-            text += b" "   # a full last chunk would leave the end ambiguous
-        chunks = [text[k:k + 50] for k in range(0, len(text), 50)]
-        self._report_id = self._report_id % 65535 + 1
-        for seq, chunk in enumerate(chunks):   # MAVLink 2 STATUSTEXT chunks (id, chunk_seq)
-            self.send(mav.MAVLink_statustext_message(mav.MAV_SEVERITY_NOTICE, chunk,
-                                                     self._report_id if len(chunks) > 1 else 0,
-                                                     seq))
+        """Network thread: the 1 Hz wall-clock heartbeat floor and the counters report."""
+        self.heartbeat.on_wall()
+        self.texts.on_wall()
 
     # -------------------------------------------------------------------------- receiving
     def receive(self, data: bytes, peer: Any) -> None:
@@ -280,7 +238,7 @@ class MavlinkLink:
                 continue
             self.inbox.put((self, msg))
 
-    def _refused(self) -> None:
+    def refused(self) -> None:
         """Count a message refused for its content (bad value, unknown name, ...)."""
         self.stats["rx_refused"] += 1
         self.ctx.rx_refused += 1
@@ -296,8 +254,7 @@ class MavlinkLink:
         """Act on one received message (simulation thread)."""
         kind = msg.get_type()
         if kind == "HEARTBEAT":
-            if msg.type == mav.MAV_TYPE_GCS:  # (PX4's GCS link loss counts only these)
-                self.port.gcs_heartbeat(time.monotonic())
+            self.heartbeat.handle(msg)
         elif kind in ("COMMAND_LONG", "COMMAND_INT"):
             if self._for_us(msg.target_system, msg.target_component):
                 self._command(msg)
@@ -307,33 +264,15 @@ class MavlinkLink:
                 self._run(self._mode_command(float(msg.base_mode), main, sub))
         elif kind in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
             if self._for_us(msg.target_system, msg.target_component):
-                self._param(msg)
+                self.params.handle(msg)
         elif kind.startswith("MISSION_") and kind not in ("MISSION_ACK", "MISSION_CURRENT",
                                                           "MISSION_ITEM_REACHED"):
             if self._for_us(msg.target_system, msg.target_component):
-                self.missions.handle(msg, self.port)
+                self.missions.handle(msg)
         elif kind in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT",
                       "SET_ATTITUDE_TARGET"):
             if self._for_us(msg.target_system, msg.target_component):
-                self._setpoint(msg)
-
-    def _setpoint(self, msg: mav.MAVLink_message) -> None:
-        snap = self.last_snapshot or self.port.snapshot()
-        kind = msg.get_type()
-        if kind == "SET_POSITION_TARGET_LOCAL_NED":
-            row = decode_local(msg, snap)
-        elif kind == "SET_POSITION_TARGET_GLOBAL_INT":
-            row = decode_global(msg, snap, (self.ctx.home_lat_deg, self.ctx.home_lon_deg,
-                                            self.ctx.home_alt_m))
-        else:
-            row = decode_attitude(msg)
-        if isinstance(row, str):
-            self._refused()
-            self.port.offboard_ignored(f"Offboard {kind} ignored: {row}")
-            return
-        if self.port.offboard(row, self.name):   # something was clamped
-            self.stats["sp_clamped"] += 1
-            self.ctx.sp_clamped += 1
+                self.offboard.handle(msg)
 
     def _ack(self, msg: mav.MAVLink_message, result: int) -> None:
         self.send(mav.MAVLink_command_ack_message(msg.command, result, 0, 0,
@@ -359,8 +298,7 @@ class MavlinkLink:
             return
         result = self._command_result(msg)
         if result != mav.MAV_RESULT_ACCEPTED:
-            self.stats["rx_refused"] += 1
-            self.ctx.rx_refused += 1
+            self.refused()
         self._recent.pop(key, None)
         self._recent[key] = (now, result, (port.armed, port.mode))
         self._ack(msg, result)
@@ -534,40 +472,3 @@ class MavlinkLink:
             speed = min(speed, speed_max_mps)   # a silly speed is clamped, as PX4 does
         yaw = p[3] if math.isfinite(p[3]) else None
         return cmds.Reposition(n, e, d, speed, yaw)
-
-    # ------------------------------------------------------------------------- parameters
-    def _param(self, msg: mav.MAVLink_message) -> None:
-        params = self.port.params
-        if self.params_table is None or self.params_table.params is not params:
-            self.params_table = ParamTable(params)
-        table = self.params_table
-        kind = msg.get_type()
-        if kind == "PARAM_REQUEST_LIST":
-            for name in table.names:
-                self.send(table.value_message(name))
-            return
-        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
-        name = name.rstrip("\x00")
-        if kind == "PARAM_REQUEST_READ":
-            if msg.param_index >= 0:
-                if msg.param_index < len(table.names):
-                    self.send(table.value_message(table.names[msg.param_index]))
-                return
-            if name in table.index:
-                self.send(table.value_message(name))
-            return  # PX4 does not answer unknown names
-        if name not in table.index:
-            self._refused()
-            self.port.refuse(CommandResult.refuse(
-                Refusal.DENIED, f"Param set denied: unknown parameter {name}"))
-            return
-        d = params.definition(name)
-        if msg.param_type != MAV_TYPE[d.type]:
-            self._refused()
-            self.port.refuse(CommandResult.refuse(
-                Refusal.DENIED, f"Param {name}: type {msg.param_type} given, it is "
-                f"{'INT32' if d.type is ParamType.INT32 else 'REAL32'}"))
-        elif not self.port.set_param(name, decode_value(msg.param_type,
-                                                        msg.param_value)).accepted:
-            self._refused()
-        self.send(table.value_message(name))  # echo the stored value (old one if refused)

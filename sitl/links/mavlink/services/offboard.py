@@ -1,4 +1,6 @@
-"""Offboard setpoint messages -> setpoint rows, and the stream watch on the client's clock.
+"""Offboard setpoints: SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT and SET_ATTITUDE_TARGET
+decoded into setpoint rows for ``port.offboard`` (which clamps them and watches the stream on
+this client's clock); a message that cannot be used is refused and told once per reason.
 
 SET_POSITION_TARGET_LOCAL_NED (frames LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED: velocity and
 acceleration rotated by yaw, position offsets too), SET_POSITION_TARGET_GLOBAL_INT (GLOBAL_INT
@@ -10,6 +12,7 @@ SET_ATTITUDE_TARGET (attitude or body rates with collective thrust 0..1).  Ignor
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
@@ -18,9 +21,12 @@ from sitl.autopilot.setpoint import (
     SP_ACC, SP_DIM, SP_KIND, SP_POS, SP_Q, SP_RATES, SP_THRUST, SP_VEL, SP_YAW, SP_YAWRATE,
     SetpointKind,
 )
-from sitl.sensors.geo import geodetic_to_ned
 from sitl.engine.snapshot import VehicleSnapshot
 from sitl.physics.state import POS, YAW
+from sitl.sensors.geo import geodetic_to_ned
+
+if TYPE_CHECKING:
+    from sitl.links.mavlink.link import MavlinkLink
 
 IGNORE_POS = 0b111
 IGNORE_VEL = 0b111000
@@ -87,6 +93,7 @@ def decode_local(msg: mav.MAVLink_message, snap: VehicleSnapshot) -> np.ndarray 
 
 def decode_global(msg: mav.MAVLink_message, snap: VehicleSnapshot, origin: tuple[float, float, float]
                   ) -> np.ndarray | str:
+    """A setpoint row (NED about origin: lat deg, lon deg, alt m AMSL), or why not."""
     mask = msg.type_mask
     if mask & FORCE:
         return "force setpoints are not supported"
@@ -113,6 +120,7 @@ def decode_global(msg: mav.MAVLink_message, snap: VehicleSnapshot, origin: tuple
 
 
 def decode_attitude(msg: mav.MAVLink_message) -> np.ndarray | str:
+    """An attitude or body-rate setpoint row with collective thrust, or why not."""
     mask = msg.type_mask
     row = np.full(SP_DIM, np.nan)
     thrust = float(msg.thrust)
@@ -137,3 +145,36 @@ def decode_attitude(msg: mav.MAVLink_message) -> np.ndarray | str:
     row[SP_KIND] = SetpointKind.RATES
     row[SP_RATES] = [r if not mask & (1 << k) else 0.0 for k, r in enumerate(rates)]
     return row
+
+
+class OffboardService:
+    """Offboard setpoints over one link (the link is the stream's source)."""
+
+    name = "offboard"
+    messages = (mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
+                mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT,
+                mav.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
+
+    def __init__(self, link: "MavlinkLink") -> None:
+        self.link = link
+        self.port = link.port
+
+    def handle(self, msg: mav.MAVLink_message) -> None:
+        """Decode a setpoint and hand it to the port (counting clamps), or refuse it."""
+        link = self.link
+        snap = link.last_snapshot or self.port.snapshot()
+        mid = msg.get_msgId()
+        if mid == mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED:
+            row = decode_local(msg, snap)
+        elif mid == mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT:
+            c = link.ctx
+            row = decode_global(msg, snap, (c.home_lat_deg, c.home_lon_deg, c.home_alt_m))
+        else:
+            row = decode_attitude(msg)
+        if isinstance(row, str):
+            link.refused()
+            self.port.offboard_ignored(f"Offboard {msg.get_type()} ignored: {row}")
+            return
+        if self.port.offboard(row, link.name):   # something was clamped
+            link.stats["sp_clamped"] += 1
+            link.ctx.sp_clamped += 1

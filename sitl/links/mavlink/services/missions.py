@@ -3,6 +3,7 @@
 PX4's side of the micro-service: the vehicle requests items one by one with
 MISSION_REQUEST_INT, re-requests after 250 ms of silence, gives up after 5 s, and answers
 MISSION_ACK; an invalid item aborts the upload with the matching error and keeps the old plan.
+Missions (0), geofences (1) and rally points (2) travel alike.
 """
 
 from __future__ import annotations
@@ -10,17 +11,17 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mav
 
 from sitl.autopilot import mission as ms
-from sitl.autopilot.modes import Notice, Severity
 from sitl.autopilot.commands import SetMissionCurrent
+from sitl.autopilot.modes import Notice, Severity
 from sitl.autopilot.notices import MISSION_CHANGED
 
 if TYPE_CHECKING:
-    from sitl.engine.port import VehiclePort
+    from sitl.links.mavlink.link import MavlinkLink
 
 RETRY_S = 0.25
 TIMEOUT_S = 5.0
@@ -33,6 +34,10 @@ ACK_ERRORS = {
     "INVALID_PARAM7": mav.MAV_MISSION_INVALID_PARAM7,
     "INVALID": mav.MAV_MISSION_INVALID,
 }
+# every MISSION_* message a client sends (the vehicle's own ACK, CURRENT, ITEM_REACHED: not)
+MESSAGES = tuple(sorted(mid for mid, cls in mav.mavlink_map.items()
+                        if cls.msgname.startswith("MISSION_") and cls.msgname not in
+                        ("MISSION_ACK", "MISSION_CURRENT", "MISSION_ITEM_REACHED")))
 
 
 @dataclass
@@ -59,17 +64,22 @@ def item_from_msg(msg: mav.MAVLink_message) -> ms.MissionItem:
 
 
 def msg_from_item(it: ms.MissionItem, target: tuple[int, int]) -> mav.MAVLink_message:
+    """The MISSION_ITEM_INT of a stored item, addressed to target (system, component)."""
     return mav.MAVLink_mission_item_int_message(
         target[0], target[1], it.seq, it.frame, it.command, it.current, it.autocontinue,
         it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z, it.mission_type)
 
 
 class MissionService:
-    """Mission transfers of one link; acts on the vehicle's autopilot (simulation thread)."""
+    """Mission transfers of one link (simulation thread)."""
 
-    def __init__(self, send: Callable[[mav.MAVLink_message], None]) -> None:
-        self.send = send
-        self.on_refused: Callable[[], None] = lambda: None   # the link's counter
+    name = "missions"
+    messages = MESSAGES
+
+    def __init__(self, link: "MavlinkLink") -> None:
+        self.link = link
+        self.port = link.port
+        self.send = link.send
         self.upload: _Upload | None = None
 
     def _ack(self, peer: tuple[int, int], mission_type: int, result: int) -> None:
@@ -80,71 +90,80 @@ class MissionService:
         self.send(mav.MAVLink_mission_request_int_message(up.peer[0], up.peer[1], len(up.items),
                                                           up.mission_type))
 
-    def handle(self, msg: mav.MAVLink_message, ap: "VehiclePort") -> None:
+    def handle(self, msg: mav.MAVLink_message) -> None:
+        """One MISSION_* message of a client."""
         kind = msg.get_type()
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
         mtype = getattr(msg, "mission_type", 0)
         if mtype not in (0, 1, 2):
-            self.on_refused()
+            self.link.refused()
             self._ack(peer, mtype, mav.MAV_MISSION_UNSUPPORTED)
             return
         if kind == "MISSION_COUNT":
-            if msg.count > ms.MAX_ITEMS:
-                self.on_refused()
-                self._ack(peer, mtype, mav.MAV_MISSION_NO_SPACE)
-                ap.post(Notice(Severity.WARNING,
-                                        f"Mission denied: {msg.count} items > {ms.MAX_ITEMS}"))
-                return
-            if msg.count == 0:
-                ap.set_plan(mtype, [])
-                self._ack(peer, mtype, mav.MAV_MISSION_ACCEPTED)
-                return
-            now = time.monotonic()
-            self.upload = _Upload(peer, mtype, [], msg.count, now, now)
-            self._request(self.upload)
+            self._count(msg, peer, mtype)
         elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
-            up = self.upload
-            if up is None or peer != up.peer or mtype != up.mission_type:
-                return
-            up.last_rx = time.monotonic()
-            if msg.seq != len(up.items):  # a repeat or out of order: ask again for the one due
-                self._request(up)
-                return
-            item = item_from_msg(msg)
-            problem = ms.validate_item(item) if mtype == 0 else None
-            if problem is not None:
-                self.on_refused()
-                self.upload = None
-                self._ack(peer, mtype, ACK_ERRORS[problem])
-                ap.post(Notice(Severity.WARNING,
-                                        f"Mission item {msg.seq} refused ({problem}); "
-                                        "previous mission kept"))
-                return
-            up.items.append(item)
-            if len(up.items) < up.count:
-                self._request(up)
-                return
-            self.upload = None
-            ap.set_plan(mtype, up.items)
-            self._ack(peer, mtype, mav.MAV_MISSION_ACCEPTED)
-            if mtype == 0:
-                ap.post(Notice(Severity.INFO, f"Mission uploaded: {up.count} items"))
+            self._item(msg, peer, mtype)
         elif kind == "MISSION_REQUEST_LIST":
-            items = ap.plan.items[mtype]
+            items = self.port.plan.items[mtype]
             self.send(mav.MAVLink_mission_count_message(peer[0], peer[1], len(items), mtype))
         elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
-            items = ap.plan.items[mtype]
+            items = self.port.plan.items[mtype]
             if 0 <= msg.seq < len(items):
                 self.send(msg_from_item(items[msg.seq], peer))
             else:
                 self._ack(peer, mtype, mav.MAV_MISSION_INVALID_SEQUENCE)
         elif kind == "MISSION_CLEAR_ALL":
-            ap.set_plan(mtype, [])
+            self.port.set_plan(mtype, [])
             self._ack(peer, mtype, mav.MAV_MISSION_ACCEPTED)
         elif kind == "MISSION_SET_CURRENT":
-            ap.command(SetMissionCurrent(msg.seq))
-            ap.post(MISSION_CHANGED)  # MISSION_CURRENT answers, with the seq now current
+            self.port.command(SetMissionCurrent(msg.seq))
+            self.port.post(MISSION_CHANGED)  # MISSION_CURRENT answers, with the seq now current
 
+    def _count(self, msg: mav.MAVLink_message, peer: tuple[int, int], mtype: int) -> None:
+        """MISSION_COUNT: an upload starts (or, for 0 items, the plan is cleared)."""
+        if msg.count > ms.MAX_ITEMS:
+            self.link.refused()
+            self._ack(peer, mtype, mav.MAV_MISSION_NO_SPACE)
+            self.port.post(Notice(Severity.WARNING,
+                                  f"Mission denied: {msg.count} items > {ms.MAX_ITEMS}"))
+            return
+        if msg.count == 0:
+            self.port.set_plan(mtype, [])
+            self._ack(peer, mtype, mav.MAV_MISSION_ACCEPTED)
+            return
+        now = time.monotonic()
+        self.upload = _Upload(peer, mtype, [], msg.count, now, now)
+        self._request(self.upload)
+
+    def _item(self, msg: mav.MAVLink_message, peer: tuple[int, int], mtype: int) -> None:
+        """MISSION_ITEM(_INT) of the upload in progress: checked, stored, the next asked."""
+        up = self.upload
+        if up is None or peer != up.peer or mtype != up.mission_type:
+            return
+        up.last_rx = time.monotonic()
+        if msg.seq != len(up.items):  # a repeat or out of order: ask again for the one due
+            self._request(up)
+            return
+        item = item_from_msg(msg)
+        problem = ms.validate_item(item) if mtype == 0 else None
+        if problem is not None:
+            self.link.refused()
+            self.upload = None
+            self._ack(peer, mtype, ACK_ERRORS[problem])
+            self.port.post(Notice(Severity.WARNING, f"Mission item {msg.seq} refused "
+                                  f"({problem}); previous mission kept"))
+            return
+        up.items.append(item)
+        if len(up.items) < up.count:
+            self._request(up)
+            return
+        self.upload = None
+        self.port.set_plan(mtype, up.items)
+        self._ack(peer, mtype, mav.MAV_MISSION_ACCEPTED)
+        if mtype == 0:
+            self.port.post(Notice(Severity.INFO, f"Mission uploaded: {up.count} items"))
+
+    # ------------------------------------------------------------------------------ timers
     @property
     def busy(self) -> bool:
         """Is an upload in progress (tick() has work)?"""

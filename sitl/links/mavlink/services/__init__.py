@@ -1,0 +1,1 @@
+"""The MAVLink microservices of a link, one module each."""

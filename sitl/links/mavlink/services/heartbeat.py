@@ -1,0 +1,49 @@
+"""HEARTBEAT: a ground station's heartbeats in (GCS link loss), the vehicle's out.
+
+The vehicle's heartbeat goes out when the streams see arming or the mode change, and on the
+network thread at least once per wall-clock second whatever the simulation does (a paused or
+lockstep vehicle stays visible).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING
+
+from pymavlink.dialects.v20 import common as mav
+
+from sitl.engine.snapshot import VehicleSnapshot
+from sitl.links.mavlink.messages import heartbeat
+
+if TYPE_CHECKING:
+    from sitl.links.mavlink.link import MavlinkLink
+
+HEARTBEAT_PERIOD_S = 1.0
+
+
+class HeartbeatService:
+    """Heartbeats of one link."""
+
+    name = "heartbeat"
+    messages = (mav.MAVLINK_MSG_ID_HEARTBEAT,)
+
+    def __init__(self, link: "MavlinkLink") -> None:
+        self.link = link
+        self.port = link.port
+        self._last_wall_s = 0.0
+
+    def handle(self, msg: mav.MAVLink_message) -> None:
+        """A peer's HEARTBEAT: only a ground station's count (as PX4's GCS link loss)."""
+        if msg.type == mav.MAV_TYPE_GCS:
+            self.port.gcs_heartbeat(time.monotonic())
+
+    def send(self, snap: VehicleSnapshot) -> None:
+        """The vehicle's HEARTBEAT now (any thread)."""
+        self.link.send(heartbeat(snap, self.link.ctx))
+        self._last_wall_s = time.monotonic()
+
+    def on_wall(self) -> None:
+        """Network thread: keep 1 Hz wall-clock heartbeats whatever the simulation does."""
+        snap = self.link.last_snapshot
+        if snap is not None and time.monotonic() - self._last_wall_s >= HEARTBEAT_PERIOD_S:
+            self.send(snap)
