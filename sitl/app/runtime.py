@@ -10,17 +10,12 @@ from __future__ import annotations
 
 import selectors
 import threading
-from collections.abc import Callable
 
-from pymavlink.dialects.v20 import common as mav
-
-from sitl.autopilot.modes import Notice
-from sitl.autopilot.notices import MissionChanged, MissionReached, Reader
+from sitl.autopilot.notices import Reader
 from sitl.engine.clock_control import UNLIMITED, ClockControl
 from sitl.engine.loop import Engine, HookOrder, TickHook
 from sitl.engine.simulation import Simulation, StepHook
 from sitl.links.mavlink.link import MavlinkLink
-from sitl.links.mavlink.messages import mission_current
 
 SELECT_TIMEOUT_S = 0.05
 
@@ -87,7 +82,8 @@ class Runtime:
 
     # ------------------------------------------------------------------ simulation thread
     def _publish(self, sim: Simulation) -> None:
-        """Tick hook: every link sends what is due, and its notices."""
+        """Tick hook: every link sends what is due, runs its services' timers and tells the
+        vehicle's new notices and mission events."""
         t_us = sim.t_us
         for i, links in self._by_vehicle.items():
             cache: list = []
@@ -101,22 +97,10 @@ class Runtime:
             for link, reader in links:
                 if link.due(t_us):
                     link.on_tick(t_us, snapshot, built)
-                if link.missions.busy:
-                    link.missions.tick()
+                for hook in link.tick_hooks:
+                    hook(t_us, snapshot)
                 if reader:
-                    self._notify(link, reader.take(), snapshot)
-
-    @staticmethod
-    def _notify(link: MavlinkLink, events: list, snapshot: Callable) -> None:
-        """STATUSTEXTs, mission items reached and one MISSION_CURRENT, to one link."""
-        reached = [e.seq for e in events if isinstance(e, MissionReached)]
-        for e in events:
-            if isinstance(e, Notice):
-                link.statustext(e)
-        for seq in reached:
-            link.send(mav.MAVLink_mission_item_reached_message(seq))
-        if reached or any(isinstance(e, MissionChanged) for e in events):
-            link.send(mission_current(snapshot(), link.ctx))
+                    link.notify(reader.take(), snapshot)
 
     def run(self) -> None:
         """Run until stop() or end_us (blocks the calling thread, which becomes the simulation

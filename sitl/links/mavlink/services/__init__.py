@@ -1,1 +1,31 @@
-"""The MAVLink microservices of a link, one module each."""
+"""The MAVLink microservices of a link, one module each, and their registry.
+
+Every link builds one of each, in this order (``MavlinkLink(..., services=SERVICES)``); the
+order is also the order of what their hooks send within a tick.  A new service is one module
+here and one line below: see ``base.Service`` for what it provides.
+"""
+
+from __future__ import annotations
+
+from sitl.links.mavlink.services.action import ActionService
+from sitl.links.mavlink.services.base import CommandArgs, Reply, Service, ServiceFactory
+from sitl.links.mavlink.services.commands import CommandService
+from sitl.links.mavlink.services.heartbeat import HeartbeatService
+from sitl.links.mavlink.services.missions import MissionService
+from sitl.links.mavlink.services.offboard import OffboardService
+from sitl.links.mavlink.services.params import ParamService
+from sitl.links.mavlink.services.statustext import StatusTextService
+from sitl.links.mavlink.services.streams import StreamService
+
+SERVICES: tuple[ServiceFactory, ...] = (
+    HeartbeatService,     # HEARTBEAT in and out, the 1 Hz wall-clock floor
+    StatusTextService,    # notices as STATUSTEXT (rate-limited), the counters report
+    StreamService,        # telemetry at per-message rates; SET_MESSAGE_INTERVAL, REQUEST_MESSAGE
+    CommandService,       # COMMAND_LONG / COMMAND_INT: decode, retry dedupe, ACK
+    ActionService,        # arm, modes, takeoff, land, RTL, reposition, home, reboot, faults, ...
+    ParamService,         # PARAM_*, MAV_CMD_PREFLIGHT_STORAGE
+    MissionService,       # MISSION_* (mission, geofence, rally), mission start/current, events
+    OffboardService,      # SET_POSITION_TARGET_* / SET_ATTITUDE_TARGET -> port.offboard
+)
+
+__all__ = ["SERVICES", "CommandArgs", "Reply", "Service", "ServiceFactory"]

@@ -1,4 +1,5 @@
-"""The mission protocol (INT messages) for one link: upload, download, clear, set current.
+"""The mission protocol (INT messages) for one link: upload, download, clear, set current,
+start; and the mission events out (MISSION_ITEM_REACHED, MISSION_CURRENT).
 
 PX4's side of the micro-service: the vehicle requests items one by one with
 MISSION_REQUEST_INT, re-requests after 250 ms of silence, gives up after 5 s, and answers
@@ -16,9 +17,11 @@ from typing import TYPE_CHECKING
 from pymavlink.dialects.v20 import common as mav
 
 from sitl.autopilot import mission as ms
-from sitl.autopilot.commands import SetMissionCurrent
+from sitl.autopilot.commands import SetMissionCurrent, StartMission
 from sitl.autopilot.modes import Notice, Severity
-from sitl.autopilot.notices import MISSION_CHANGED
+from sitl.autopilot.notices import MISSION_CHANGED, Event, MissionChanged, MissionReached
+from sitl.links.mavlink.messages import mission_current
+from sitl.links.mavlink.services.base import CommandArgs, SnapshotFn, as_int, run
 
 if TYPE_CHECKING:
     from sitl.links.mavlink.link import MavlinkLink
@@ -81,6 +84,8 @@ class MissionService:
         self.port = link.port
         self.send = link.send
         self.upload: _Upload | None = None
+        self.commands = {mav.MAV_CMD_MISSION_START: self._start,
+                         mav.MAV_CMD_DO_SET_MISSION_CURRENT: self._set_current_command}
 
     def _ack(self, peer: tuple[int, int], mission_type: int, result: int) -> None:
         self.send(mav.MAVLink_mission_ack_message(peer[0], peer[1], result, mission_type))
@@ -163,11 +168,26 @@ class MissionService:
         if mtype == 0:
             self.port.post(Notice(Severity.INFO, f"Mission uploaded: {up.count} items"))
 
-    # ------------------------------------------------------------------------------ timers
+    # --------------------------------------------------------------------------- commands
+    def _start(self, args: CommandArgs) -> int:
+        """MAV_CMD_MISSION_START: param1 the first item."""
+        return run(self.port, StartMission(as_int(args.p[0], 0)))
+
+    def _set_current_command(self, args: CommandArgs) -> int:
+        """MAV_CMD_DO_SET_MISSION_CURRENT: param1 the item (denied when there is none)."""
+        res = self.port.command(SetMissionCurrent(as_int(args.p[0])))
+        return mav.MAV_RESULT_ACCEPTED if res.accepted else mav.MAV_RESULT_DENIED
+
+    # ------------------------------------------------------------------------ timers, events
     @property
     def busy(self) -> bool:
         """Is an upload in progress (tick() has work)?"""
         return self.upload is not None
+
+    def on_tick(self, t_us: int, snapshot: SnapshotFn) -> None:
+        """Every control period: the upload's timers, if one is in progress."""
+        if self.upload is not None:
+            self.tick()
 
     def tick(self) -> None:
         """Re-request a silent upload item; abandon the upload after TIMEOUT_S."""
@@ -180,3 +200,12 @@ class MissionService:
             self._ack(up.peer, up.mission_type, mav.MAV_MISSION_OPERATION_CANCELLED)
         elif now - up.last_request > RETRY_S:
             self._request(up)
+
+    def on_events(self, events: list[Event], snapshot: SnapshotFn) -> None:
+        """MISSION_ITEM_REACHED for each item reached, then one MISSION_CURRENT when the
+        current item changed."""
+        reached = [e.seq for e in events if isinstance(e, MissionReached)]
+        for seq in reached:
+            self.send(mav.MAVLink_mission_item_reached_message(seq))
+        if reached or any(isinstance(e, MissionChanged) for e in events):
+            self.send(mission_current(snapshot(), self.link.ctx))

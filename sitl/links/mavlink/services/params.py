@@ -1,5 +1,5 @@
 """The parameter protocol: PARAM_REQUEST_LIST, PARAM_REQUEST_READ, PARAM_SET (answered with
-PARAM_VALUE, PX4's bytewise INT32 encoding)."""
+PARAM_VALUE, PX4's bytewise INT32 encoding) and MAV_CMD_PREFLIGHT_STORAGE (reset to defaults)."""
 
 from __future__ import annotations
 
@@ -7,9 +7,11 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mav
 
+from sitl.autopilot import commands as cmds
 from sitl.autopilot.modes import CommandResult, Refusal
 from sitl.autopilot.parameters import ParamType
 from sitl.links.mavlink.params import MAV_TYPE, ParamTable, decode_value
+from sitl.links.mavlink.services.base import CommandArgs, as_int, run
 
 if TYPE_CHECKING:
     from sitl.links.mavlink.link import MavlinkLink
@@ -31,6 +33,7 @@ class ParamService:
         self.link = link
         self.port = link.port
         self.table: ParamTable | None = None
+        self.commands = {mav.MAV_CMD_PREFLIGHT_STORAGE: self._storage}
 
     def _table(self) -> ParamTable:
         """The index of the vehicle's parameters (rebuilt when they are replaced)."""
@@ -78,3 +81,11 @@ class ParamService:
                                                         msg.param_value)).accepted:
             self.link.refused()
         self.link.send(table.value_message(name))  # echo the stored value (old one if refused)
+
+    def _storage(self, args: CommandArgs) -> int:
+        """MAV_CMD_PREFLIGHT_STORAGE: param1 2 resets parameters to their defaults (PX4);
+        0/1 (read/write storage) are accepted and do nothing."""
+        what = as_int(args.p[0])
+        if what != 2:
+            return mav.MAV_RESULT_ACCEPTED if what in (0, 1) else mav.MAV_RESULT_UNSUPPORTED
+        return run(self.port, cmds.ResetParams())

@@ -9,7 +9,9 @@ from typing import TYPE_CHECKING
 from pymavlink.dialects.v20 import common as mav
 
 from sitl.autopilot.modes import Notice
+from sitl.autopilot.notices import Event
 from sitl.links.mavlink import guard
+from sitl.links.mavlink.services.base import SnapshotFn
 
 if TYPE_CHECKING:
     from sitl.links.mavlink.link import MavlinkLink
@@ -48,6 +50,12 @@ class StatusTextService:
         self._text_window = (start, sent + 1)
         text = notice.text.encode("utf-8")[:TEXT_BYTES]
         self.link.send(mav.MAVLink_statustext_message(int(notice.severity), text, 0, 0))
+
+    def on_events(self, events: list[Event], snapshot: SnapshotFn) -> None:
+        """Every new notice of the vehicle, in order."""
+        for e in events:
+            if isinstance(e, Notice):
+                self.statustext(e)
 
     def on_wall(self) -> None:
         """Network thread: the counters report, when due."""

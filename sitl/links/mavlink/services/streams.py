@@ -1,0 +1,165 @@
+"""Telemetry streams on sim time: per-message intervals (the link profile's defaults,
+MAV_CMD_SET_MESSAGE_INTERVAL), the due messages of a tick packed into few datagrams, and the
+one-off answers of MAV_CMD_REQUEST_MESSAGE / REQUEST_AUTOPILOT_CAPABILITIES.
+
+This is the hot path of ``sitl run``: the runtime calls ``link.due`` (this ``due``) every
+control period and ``link.on_tick`` (this ``send_due``) when something is due.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from pymavlink.dialects.v20 import common as mav
+
+from sitl.autopilot.modes import FlightMode
+from sitl.engine.snapshot import VehicleSnapshot
+from sitl.links.mavlink.messages import BUILDERS, DEFAULT_RATES_HZ
+from sitl.links.mavlink.services.base import CommandArgs, Reply, SnapshotFn, as_int
+
+if TYPE_CHECKING:
+    from sitl.links.mavlink.link import MavlinkLink
+
+MAX_DATAGRAM = 1400          # bytes; MAVSDK reads datagrams into a 2048-byte buffer
+Built = dict[int, tuple[mav.MAVLink_message, bytes]]
+
+
+class StreamService:
+    """The message streams of one link."""
+
+    name = "streams"
+    messages: tuple[int, ...] = ()
+
+    def __init__(self, link: "MavlinkLink") -> None:
+        self.link = link
+        self.intervals_us: dict[int, int] = {}
+        self._next_due_us: dict[int, int] = {}
+        self._earliest_due_us = 0
+        self.last_snapshot: VehicleSnapshot | None = None
+        self._last_state: tuple[bool, FlightMode] | None = None
+        self.commands = {
+            mav.MAV_CMD_SET_MESSAGE_INTERVAL: self._set_interval,
+            mav.MAV_CMD_REQUEST_MESSAGE: self._request_message,
+            mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._request_capabilities,
+        }
+        self.restore_default_rates()
+
+    def handle(self, msg: mav.MAVLink_message) -> None:
+        """Streams receive no messages (their commands come through the command service)."""
+
+    def restore_default_rates(self, msg_id: int | None = None) -> None:
+        """The link profile's rate of msg_id (default: of every message)."""
+        defaults = DEFAULT_RATES_HZ[self.link.profile]
+        ids = [msg_id] if msg_id is not None else list(defaults)
+        for mid in ids:
+            hz = defaults.get(mid, 0.0)
+            if hz > 0:
+                self.intervals_us[mid] = int(round(1e6 / hz))
+            else:
+                self.intervals_us.pop(mid, None)
+            self._next_due_us.pop(mid, None)
+        self._earliest_due_us = 0
+
+    def due(self, t_us: int) -> bool:
+        """Is any stream (or the first snapshot) due at sim time t_us?"""
+        return t_us >= self._earliest_due_us or self.last_snapshot is None
+
+    def send_due(self, t_us: int, snapshot: SnapshotFn, built: Built | None = None) -> None:
+        """Send every stream that is due at sim time t_us (simulation thread); a heartbeat
+        first when arming or the mode changed.
+
+        ``built`` caches this tick's messages across the vehicle's links; the due packets go out
+        together in as few datagrams as fit (MAVLink allows several packets per datagram).
+        """
+        if not (t_us >= self._earliest_due_us or self.last_snapshot is None):
+            return  # nothing due yet (most ticks at low rates)
+        next_due = self._next_due_us
+        due = []
+        earliest = None   # of the streams not due now (the due ones are rescheduled below)
+        for mid in self.intervals_us:
+            nd = next_due.get(mid, t_us)
+            if nd <= t_us:
+                due.append(mid)
+            elif earliest is None or nd < earliest:
+                earliest = nd
+        snap = None
+        if due or self.last_snapshot is None:
+            snap = snapshot()
+            state = (snap.armed, snap.mode)
+            changed = state != self._last_state
+            self._last_state = state
+            self.last_snapshot = snap
+            if changed:
+                self.link.send_heartbeat(snap)  # tell clients about arming and mode changes now
+        if due and snap is not None:
+            earliest = self._send(t_us, due, snap, built if built is not None else {}, earliest)
+        self._earliest_due_us = t_us if earliest is None else earliest
+
+    def _send(self, t_us: int, due: list[int], snap: VehicleSnapshot, cache: Built,
+              earliest: int | None) -> int | None:
+        """Reschedule and send the due streams; the earliest next due time."""
+        link = self.link
+        intervals, next_due = self.intervals_us, self._next_due_us
+        encoder, endpoint, tlog, ctx = link.encoder, link.endpoint, link.tlog, link.ctx
+        signed = link.signing_key is not None
+        out = bytearray()
+        with link.lock:
+            for mid in due:
+                iv = intervals[mid]
+                nxt = next_due.get(mid, t_us) + iv
+                nxt = next_due[mid] = nxt if nxt > t_us else t_us + iv  # no burst after a gap
+                if earliest is None or nxt < earliest:
+                    earliest = nxt
+                entry = cache.get(mid)
+                if entry is None or signed:  # build and pack (signed: the signature covers
+                    # the sequence number, so no resequencing)
+                    msg = entry[0] if entry is not None else BUILDERS[mid](snap, ctx)
+                    buf = encoder.encode(msg)
+                    cache[mid] = (msg, buf)
+                else:  # same message on another link: only the sequence number differs
+                    buf = encoder.resequence(entry[1], entry[0].crc_extra)
+                if len(out) + len(buf) > MAX_DATAGRAM:
+                    endpoint.send(bytes(out))
+                    out.clear()
+                out += buf
+                if tlog is not None:
+                    tlog.write(buf)
+            link.stats["tx"] += len(due)
+            if out:
+                endpoint.send(bytes(out))
+        return earliest
+
+    # --------------------------------------------------------------------------- commands
+    def _set_interval(self, args: CommandArgs) -> int:
+        """MAV_CMD_SET_MESSAGE_INTERVAL: param1 message id, param2 interval (us; -1 off,
+        0 the profile's default)."""
+        msg_id, interval_us = as_int(args.p[0]), args.p[1]
+        if msg_id not in BUILDERS or interval_us != interval_us:
+            return mav.MAV_RESULT_FAILED
+        if math.isinf(interval_us):
+            return mav.MAV_RESULT_DENIED
+        self._earliest_due_us = 0
+        if interval_us < 0:
+            self.intervals_us.pop(msg_id, None)
+            self._next_due_us.pop(msg_id, None)
+        elif interval_us == 0:
+            self.restore_default_rates(msg_id)
+        else:
+            self.intervals_us[msg_id] = max(1, int(interval_us))
+            self._next_due_us.pop(msg_id, None)
+        return mav.MAV_RESULT_ACCEPTED
+
+    def _request_message(self, args: CommandArgs) -> int | Reply:
+        """MAV_CMD_REQUEST_MESSAGE: the message of id param1, once, after the ACK."""
+        msg_id = as_int(args.p[0])
+        if msg_id not in BUILDERS:
+            return mav.MAV_RESULT_DENIED
+        return Reply(mav.MAV_RESULT_ACCEPTED,
+                     lambda snap: self.link.send(BUILDERS[msg_id](snap, self.link.ctx)))
+
+    def _request_capabilities(self, args: CommandArgs) -> Reply:
+        """MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: AUTOPILOT_VERSION after the ACK."""
+        build = BUILDERS[mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION]
+        return Reply(mav.MAV_RESULT_ACCEPTED,
+                     lambda snap: self.link.send(build(snap, self.link.ctx)))
