@@ -1,4 +1,5 @@
-"""MAVLink 2 over UDP/TCP, PX4-flavoured (docs/mavlink.md)."""
+"""MAVLink 2 over UDP/TCP, PX4-flavoured (docs/mavlink.md): a link per endpoint (link.py) and
+its microservices (services/)."""
 
 import os
 

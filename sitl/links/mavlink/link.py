@@ -16,12 +16,11 @@ import threading
 import zlib
 from collections.abc import Callable, Sequence
 from queue import SimpleQueue
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import common as mav
 
 from sitl.autopilot.notices import Event
-from sitl.engine.port import VehiclePort
 from sitl.engine.snapshot import VehicleSnapshot
 from sitl.links.mavlink import guard, signing
 from sitl.links.mavlink.codec import Encoder
@@ -29,6 +28,9 @@ from sitl.links.mavlink.endpoints import Endpoint, UdpEndpoint
 from sitl.links.mavlink.messages import LinkContext, LinkProfile
 from sitl.links.mavlink.services import SERVICES, Service, ServiceFactory
 from sitl.links.mavlink.services.base import CommandHandler, SnapshotFn
+
+if TYPE_CHECKING:
+    from sitl.engine.port import VehiclePort
 
 INBOX_MAX = 4096             # queued messages per Runtime inbox; more are dropped and counted
 MAX_PARSERS = 64             # peers come and go (or are spoofed): beyond this, start afresh
