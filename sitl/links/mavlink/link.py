@@ -34,10 +34,20 @@ if TYPE_CHECKING:
 
 INBOX_MAX = 4096             # queued messages per Runtime inbox; more are dropped and counted
 MAX_PARSERS = 64             # peers come and go (or are spoofed): beyond this, start afresh
-# what the target check reads of a message: nothing, target_system, or both fields
-NO_TARGET, SYSTEM, SYSTEM_AND_COMPONENT = 0, 1, 2
 
 Handler = Callable[[mav.MAVLink_message], None]
+# per message id: the fields naming its target system and component (None: it has none)
+Route = tuple[str | None, str | None, tuple[Handler, ...]]
+
+
+def target_fields(msg_id: int) -> tuple[str | None, str | None]:
+    """The fields of a message that address a system and a component (MANUAL_CONTROL says
+    just ``target``; HEARTBEAT has neither, SET_MODE no component)."""
+    fields = mav.mavlink_map[msg_id].fieldnames
+    system = "target_system" if "target_system" in fields else \
+        "target" if "target" in fields else None
+    component = "target_component" if system and "target_component" in fields else None
+    return system, component
 
 
 class MavlinkLink:
@@ -66,7 +76,7 @@ class MavlinkLink:
             signing.enable_outgoing(self.encoder, signing_key, zlib.crc32(name.encode()))
         self.services: dict[str, Service] = {}
         self.command_handlers: dict[int, CommandHandler] = {}
-        self._dispatch: dict[int, tuple[int, tuple[Handler, ...]]] = {}
+        self._dispatch: dict[int, Route] = {}
         for make in services:
             self._register(make(self))
         self._bind_entry_points()
@@ -78,11 +88,9 @@ class MavlinkLink:
             raise ValueError(f"two MAVLink services named {service.name!r}")
         self.services[service.name] = service
         for msg_id in service.messages:
-            fields = mav.mavlink_map[msg_id].fieldnames
-            target = NO_TARGET if "target_system" not in fields else \
-                SYSTEM_AND_COMPONENT if "target_component" in fields else SYSTEM
-            _, handlers = self._dispatch.get(msg_id, (target, ()))
-            self._dispatch[msg_id] = (target, handlers + (service.handle,))
+            system, component, handlers = self._dispatch.get(msg_id,
+                                                             (*target_fields(msg_id), ()))
+            self._dispatch[msg_id] = (system, component, handlers + (service.handle,))
         for command, handler in getattr(service, "commands", {}).items():
             if command in self.command_handlers:
                 raise ValueError(f"MAVLink command {command} registered twice "
@@ -202,13 +210,13 @@ class MavlinkLink:
     def handle(self, msg: mav.MAVLink_message) -> None:
         """Simulation thread: hand a queued message addressed to this vehicle (system id 0 or
         ours, component 0 or 1) to the services registered for its id."""
-        entry = self._dispatch.get(msg.get_msgId())
-        if entry is None:
+        route = self._dispatch.get(msg.get_msgId())
+        if route is None:
             return
-        target, handlers = entry
-        if target:
-            component = msg.target_component if target == SYSTEM_AND_COMPONENT else None
-            if msg.target_system not in (0, self.sysid) or component not in (None, 0, 1):
+        system, component, handlers = route
+        if system is not None:
+            comp = getattr(msg, component) if component is not None else None
+            if getattr(msg, system) not in (0, self.sysid) or comp not in (None, 0, 1):
                 self.stats["rx_ignored"] += 1
                 return
         for handler in handlers:
