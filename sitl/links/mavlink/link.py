@@ -3,7 +3,7 @@
 Threads: the network thread calls ``receive`` (parse, count, queue on the engine's inbox) and
 ``heartbeat_floor`` (the services' wall-clock timers); the simulation thread calls ``handle``
 (a queued message to the services registered for its id), ``due`` / ``on_tick`` (streams),
-the services' ``tick_hooks`` and ``notify`` (the vehicle's events).  Every send goes through
+the ``tick_hooks`` services asked for (``ticking``) and ``notify`` (the vehicle's events).  Every send goes through
 one lock, so sequence numbers stay monotonic; nothing here ever blocks.
 
 The link reaches the vehicle only through its VehiclePort; what each message means is up to
@@ -27,7 +27,7 @@ from sitl.links.mavlink.codec import Encoder
 from sitl.links.mavlink.endpoints import Endpoint, UdpEndpoint
 from sitl.links.mavlink.messages import LinkContext, LinkProfile
 from sitl.links.mavlink.services import SERVICES, Service, ServiceFactory
-from sitl.links.mavlink.services.base import CommandHandler, SnapshotFn
+from sitl.links.mavlink.services.base import CommandHandler, SnapshotFn, TickHook
 
 if TYPE_CHECKING:
     from sitl.engine.port import VehiclePort
@@ -77,6 +77,7 @@ class MavlinkLink:
         self.services: dict[str, Service] = {}
         self.command_handlers: dict[int, CommandHandler] = {}
         self._dispatch: dict[int, Route] = {}
+        self.tick_hooks: tuple[TickHook, ...] = ()
         for make in services:
             self._register(make(self))
         self._bind_entry_points()
@@ -107,9 +108,16 @@ class MavlinkLink:
         self.send_heartbeat: Callable[[VehicleSnapshot], None] = \
             self.services["heartbeat"].send
         self.statustext = self.services["statustext"].statustext
-        self.tick_hooks = tuple(s.on_tick for s in services if hasattr(s, "on_tick"))
         self._event_hooks = tuple(s.on_events for s in services if hasattr(s, "on_events"))
         self._wall_hooks = tuple(s.on_wall for s in services if hasattr(s, "on_wall"))
+
+    def ticking(self, hook: TickHook, on: bool = True) -> None:
+        """Simulation thread: run hook(t_us, snapshot) every control period, after the due
+        streams, from now on (on) or no more; idle services cost the tick nothing."""
+        hooks = [h for h in self.tick_hooks if h != hook]
+        if on:
+            hooks.append(hook)
+        self.tick_hooks = tuple(hooks)
 
     @property
     def last_snapshot(self) -> VehicleSnapshot | None:

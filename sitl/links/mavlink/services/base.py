@@ -39,11 +39,13 @@ class Service(Protocol):
     Optional, found by name when the link is built:
         ``commands``: {MAV_CMD id: handler}, each ``handler(args: CommandArgs) -> int | Reply``
         (a MAV_RESULT; ``Reply(result, then)`` also sends something after the ACK);
-        ``on_tick(t_us, snapshot)``: every control period, after the due streams;
         ``on_events(events, snapshot)``: the vehicle's new notices and mission events;
         ``on_wall()``: network thread, after every select (at least 20 times a second):
         wall-clock timers.
-    Hooks run in registry order, which is also the order of what they send.  The link binds
+    Hooks run in registry order, which is also the order of what they send.  A service that
+    needs the control-period clock while it has work (a transfer's timers) asks for it with
+    ``link.ticking(hook)``, ``hook(t_us, snapshot)``, and stops with
+    ``link.ticking(hook, False)``.  The link binds
     the runtime's entry points to the services named "streams" (``due``, ``on_tick``),
     "heartbeat" (``send_heartbeat``) and "statustext" (``statustext``).
     """
@@ -56,6 +58,7 @@ class Service(Protocol):
 
 ServiceFactory = Callable[["MavlinkLink"], Service]
 SnapshotFn = Callable[[], VehicleSnapshot]
+TickHook = Callable[[int, SnapshotFn], None]
 
 
 class CommandArgs(NamedTuple):

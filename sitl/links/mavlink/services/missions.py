@@ -137,8 +137,7 @@ class MissionService:
             self._ack(peer, mtype, mav.MAV_MISSION_ACCEPTED)
             return
         now = time.monotonic()
-        self.upload = _Upload(peer, mtype, [], msg.count, now, now)
-        self._request(self.upload)
+        self._begin(_Upload(peer, mtype, [], msg.count, now, now))
 
     def _item(self, msg: mav.MAVLink_message, peer: tuple[int, int], mtype: int) -> None:
         """MISSION_ITEM(_INT) of the upload in progress: checked, stored, the next asked."""
@@ -153,7 +152,7 @@ class MissionService:
         problem = ms.validate_item(item) if mtype == 0 else None
         if problem is not None:
             self.link.refused()
-            self.upload = None
+            self._end()
             self._ack(peer, mtype, ACK_ERRORS[problem])
             self.port.post(Notice(Severity.WARNING, f"Mission item {msg.seq} refused "
                                   f"({problem}); previous mission kept"))
@@ -162,7 +161,7 @@ class MissionService:
         if len(up.items) < up.count:
             self._request(up)
             return
-        self.upload = None
+        self._end()
         self.port.set_plan(mtype, up.items)
         self._ack(peer, mtype, mav.MAV_MISSION_ACCEPTED)
         if mtype == 0:
@@ -179,24 +178,30 @@ class MissionService:
         return mav.MAV_RESULT_ACCEPTED if res.accepted else mav.MAV_RESULT_DENIED
 
     # ------------------------------------------------------------------------ timers, events
+    def _begin(self, up: _Upload) -> None:
+        """An upload starts (replacing any in progress): its timers tick from now on."""
+        self.upload = up
+        self.link.ticking(self.on_tick)
+        self._request(up)
+
+    def _end(self) -> None:
+        self.upload = None
+        self.link.ticking(self.on_tick, False)
+
     @property
     def busy(self) -> bool:
-        """Is an upload in progress (tick() has work)?"""
+        """Is an upload in progress (on_tick has work)?"""
         return self.upload is not None
 
     def on_tick(self, t_us: int, snapshot: SnapshotFn) -> None:
-        """Every control period: the upload's timers, if one is in progress."""
-        if self.upload is not None:
-            self.tick()
-
-    def tick(self) -> None:
-        """Re-request a silent upload item; abandon the upload after TIMEOUT_S."""
+        """Every control period during an upload: re-request a silent item; abandon the
+        upload after TIMEOUT_S."""
         up = self.upload
         if up is None:
             return
         now = time.monotonic()
         if now - up.last_rx > TIMEOUT_S:
-            self.upload = None
+            self._end()
             self._ack(up.peer, up.mission_type, mav.MAV_MISSION_OPERATION_CANCELLED)
         elif now - up.last_request > RETRY_S:
             self._request(up)

@@ -67,13 +67,12 @@ class StreamService:
 
     def send_due(self, t_us: int, snapshot: SnapshotFn, built: Built | None = None) -> None:
         """Send every stream that is due at sim time t_us (simulation thread); a heartbeat
-        first when arming or the mode changed.
+        first when arming or the mode changed.  The runtime calls it when ``due(t_us)``
+        (called otherwise it finds nothing to send).
 
         ``built`` caches this tick's messages across the vehicle's links; the due packets go out
         together in as few datagrams as fit (MAVLink allows several packets per datagram).
         """
-        if not (t_us >= self._earliest_due_us or self.last_snapshot is None):
-            return  # nothing due yet (most ticks at low rates)
         next_due = self._next_due_us
         due = []
         earliest = None   # of the streams not due now (the due ones are rescheduled below)
