@@ -159,7 +159,7 @@ def test_a_command_that_breaks_its_handler_is_counted_and_the_vehicle_flies_on()
             w.close()
             conn.close()
         v.proc.terminate()
-        _, err = v.proc.communicate(timeout=15)
+        assert v.wait_exit() == 0
+        err = v.stderr
     assert said == ["Handler error: zenoh commands: OverflowError"]
     assert "internal error in zenoh commands" in err and "OverflowError" in err
-    assert v.proc.returncode == 0

@@ -21,7 +21,6 @@ from sitl.engine.snapshot import VehicleSnapshot
 
 if TYPE_CHECKING:
     from sitl.engine.port import VehiclePort
-    from sitl.links.mavlink.link import MavlinkLink
 
 RESULT = {None: mav.MAV_RESULT_ACCEPTED,
           Refusal.TEMPORARILY_REJECTED: mav.MAV_RESULT_TEMPORARILY_REJECTED,
