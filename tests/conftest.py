@@ -1,0 +1,323 @@
+"""What every test file shares: MAVLink 2 for pymavlink, the example scripts on the import path,
+one message reader per pymavlink connection, and in-process vehicles built through sitl.api.
+
+pymavlink picks its wire protocol when mavutil is first imported, so MAVLINK20 is set here,
+before any test module loads it.
+
+A test connection (the `mavlink` fixture) reads on its own thread from the moment it opens and
+keeps every message with its arrival time (time.monotonic()): a wait for one type never drops
+another, so a STATUSTEXT that arrives between two ACKs is still there when the test asks for
+it.  Waits look at what arrived since the connection's mark (`mark()`), or since any index the
+test kept.  Sim time of a message: `sim_s(msg)`, its own time_boot_ms or that of the last
+message before it that has one (the vehicle stamps its streams with sim time).
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import os
+import struct
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import pytest
+
+os.environ["MAVLINK20"] = "1"   # before pymavlink's mavutil first loads: it picks the protocol then
+mavutil = importlib.import_module("pymavlink.mavutil")
+
+ROOT = Path(__file__).resolve().parent.parent
+VEHICLE_FILES = ROOT / "configs" / "vehicles"
+sys.path.insert(0, str(ROOT / "gcs_scripts"))   # the example scripts, run by the tests as-is
+
+M = mavutil.mavlink
+HOME = (47.397742, 8.545594, 488.0)   # PX4 SITL's home, the vehicle's default origin
+
+
+# ------------------------------------------------------------------------ pymavlink client
+class Rx(NamedTuple):
+    """One received message and when it arrived (time.monotonic())."""
+
+    t: float
+    msg: Any
+
+
+Match = Callable[[Any], bool]
+
+
+def _types(types: str | Iterable[str] | None) -> frozenset[str] | None:
+    if types is None:
+        return None
+    return frozenset((types,) if isinstance(types, str) else types)
+
+
+class MavlinkClient:
+    """A pymavlink connection whose reader thread keeps every message, in order, with its
+    arrival time.  Nothing is consumed: waits search the log from a mark."""
+
+    def __init__(self, address: str, source_system: int = 255, source_component: int = 190,
+                 key: bytes | None = None, accept_unsigned: bool = False) -> None:
+        self.address = address
+        self.conn = mavutil.mavlink_connection(address, source_system=source_system,
+                                               source_component=source_component)
+        if key is not None:
+            self.conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=(
+                (lambda *_: True) if accept_unsigned else None))
+        self.mav = self.conn.mav
+        self.log: list[Rx] = []
+        self.cursor = 0
+        self.target = (1, 1)
+        self._cond = threading.Condition()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._read, name=f"reader {address}",
+                                        daemon=True)
+        self._thread.start()
+
+    # --------------------------------------------------------------------------- reading
+    def _read(self) -> None:
+        while not self._stop.is_set():
+            try:
+                m = self.conn.recv_match(blocking=True, timeout=0.05)
+            except OSError:
+                if self._stop.is_set():
+                    return
+                raise
+            if m is None or m.get_type() == "BAD_DATA":
+                continue
+            with self._cond:
+                self.log.append(Rx(time.monotonic(), m))
+                self._cond.notify_all()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self.conn.close()
+
+    def mark(self) -> int:
+        """Index of the next message to arrive; waits default to looking from here on."""
+        with self._cond:
+            self.cursor = len(self.log)
+            return self.cursor
+
+    def _find(self, types: frozenset[str] | None, pred: Match | None, since: int) -> Rx | None:
+        for rx in self.log[since:]:
+            if (types is None or rx.msg.get_type() in types) and (pred is None or pred(rx.msg)):
+                return rx
+        return None
+
+    def wait_rx(self, types: str | Iterable[str] | None, pred: Match | None = None,
+                timeout: float = 5.0, since: int | None = None) -> Rx | None:
+        """The first message (with its arrival time) of one of types matching pred that
+        arrived at index since (default: the mark) or later, waiting up to timeout s."""
+        wanted = _types(types)
+        start = self.cursor if since is None else since
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while True:
+                found = self._find(wanted, pred, start)
+                if found is not None:
+                    return found
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return None
+                self._cond.wait(left)
+
+    def wait(self, types: str | Iterable[str] | None, pred: Match | None = None,
+             timeout: float = 5.0, since: int | None = None) -> Any | None:
+        rx = self.wait_rx(types, pred, timeout, since)
+        return None if rx is None else rx.msg
+
+    def expect(self, types: str | Iterable[str] | None, pred: Match | None = None,
+               timeout: float = 5.0, since: int | None = None, what: str = "") -> Any:
+        """As wait, but a timeout fails the test naming what did arrive of those types."""
+        m = self.wait(types, pred, timeout, since)
+        if m is None:
+            seen = self.messages(types, since=self.cursor if since is None else since)
+            raise AssertionError(f"no {what or types} within {timeout} s on {self.address}; "
+                                 f"of {types} arrived: {[str(x)[:160] for x in seen[-8:]]}")
+        return m
+
+    def messages(self, types: str | Iterable[str] | None = None, pred: Match | None = None,
+                 since: int = 0, until: int | None = None) -> list[Any]:
+        """Every message so far (of types, matching pred) from index since up to until."""
+        wanted = _types(types)
+        with self._cond:
+            window = self.log[since:until]
+        return [rx.msg for rx in window
+                if (wanted is None or rx.msg.get_type() in wanted) and (pred is None or pred(rx.msg))]
+
+    def rx(self, types: str | Iterable[str] | None = None, since: int = 0) -> list[Rx]:
+        """As messages, with arrival times."""
+        wanted = _types(types)
+        with self._cond:
+            window = self.log[since:]
+        return [rx for rx in window if wanted is None or rx.msg.get_type() in wanted]
+
+    def texts(self, since: int | None = None) -> list[str]:
+        """STATUSTEXT texts that arrived since the index (default: the mark)."""
+        return [m.text for m in self.messages("STATUSTEXT",
+                                              since=self.cursor if since is None else since)]
+
+    def expect_text(self, start: str, timeout: float = 5.0, since: int | None = None) -> Any:
+        return self.expect("STATUSTEXT", lambda m: m.text.startswith(start), timeout, since,
+                           what=f"STATUSTEXT {start!r}")
+
+    def latest(self, types: str | Iterable[str], timeout: float = 5.0) -> Any:
+        """The newest message of types that has arrived (waiting for a first one)."""
+        since = self.mark()
+        self.expect(types, timeout=timeout, since=since)
+        return self.messages(types, since=since)[-1]
+
+    def index_of(self, msg: Any) -> int:
+        with self._cond:
+            for k in range(len(self.log) - 1, -1, -1):
+                if self.log[k].msg is msg:
+                    return k
+        raise ValueError("not a message of this connection")
+
+    def arrival(self, msg: Any) -> float:
+        return self.log[self.index_of(msg)].t
+
+    def sim_s(self, msg: Any) -> float:
+        """Sim time (s) of a message: its time_boot_ms, or that of the newest stamped message
+        received before it (streams leave on sim time, so this trails it by < one period)."""
+        k = self.index_of(msg)
+        for rx in reversed(self.log[:k + 1]):
+            if hasattr(rx.msg, "time_boot_ms") and rx.msg.get_srcComponent() == 1:
+                return rx.msg.time_boot_ms / 1000.0
+        raise AssertionError("no sim-time stamped message before it")
+
+    # --------------------------------------------------------------------------- sending
+    def command(self, command: int, *params: float, timeout: float = 5.0) -> Any:
+        """COMMAND_LONG to the vehicle; returns its COMMAND_ACK."""
+        p = list(params) + [0.0] * (7 - len(params))
+        since = len(self.log)
+        self.mav.command_long_send(*self.target, command, 0, *p)
+        return self.expect("COMMAND_ACK", lambda m: m.command == command, timeout, since,
+                           what=f"COMMAND_ACK of {command}")
+
+    def command_int(self, command: int, frame: int, params: tuple[float, ...], x: int, y: int,
+                    z: float, timeout: float = 5.0) -> Any:
+        p = list(params) + [0.0] * (4 - len(params))
+        since = len(self.log)
+        self.mav.command_int_send(*self.target, frame, command, 0, 0, *p, x, y, z)
+        return self.expect("COMMAND_ACK", lambda m: m.command == command, timeout, since,
+                           what=f"COMMAND_ACK of {command}")
+
+    def set_param(self, name: str, value: float, int32: bool | None = None) -> Any:
+        """PARAM_SET (INT32 bytewise when int32, or when value is an int); returns the echo."""
+        as_int = isinstance(value, int) if int32 is None else int32
+        wire = struct.unpack("<f", struct.pack("<i", int(value)))[0] if as_int else float(value)
+        since = len(self.log)
+        self.mav.param_set_send(*self.target, name.encode(), wire,
+                                M.MAV_PARAM_TYPE_INT32 if as_int else M.MAV_PARAM_TYPE_REAL32)
+        return self.expect("PARAM_VALUE", lambda m: m.param_id == name, 5.0, since,
+                           what=f"PARAM_VALUE {name}")
+
+    def get_param(self, name: str) -> float:
+        since = len(self.log)
+        self.mav.param_request_read_send(*self.target, name.encode(), -1)
+        m = self.expect("PARAM_VALUE", lambda m: m.param_id == name, 5.0, since,
+                        what=f"PARAM_VALUE {name}")
+        if m.param_type == M.MAV_PARAM_TYPE_INT32:
+            return struct.unpack("<i", struct.pack("<f", m.param_value))[0]
+        return m.param_value
+
+    def heartbeat(self, pred: Match | None = None, timeout: float = 5.0,
+                  since: int | None = None) -> Any:
+        """The vehicle's next HEARTBEAT (component 1) matching pred."""
+        return self.expect("HEARTBEAT", lambda m: m.get_srcComponent() == 1
+                           and (pred is None or pred(m)), timeout, since, what="HEARTBEAT")
+
+
+def custom_mode(main: int, sub: int = 0) -> int:
+    """PX4's custom_mode of a main/sub mode pair (as HEARTBEAT carries it)."""
+    return (main << 16) | (sub << 24)
+
+
+HOLD = custom_mode(4, 3)
+TAKEOFF = custom_mode(4, 2)
+MISSION = custom_mode(4, 4)
+RTL = custom_mode(4, 5)
+LAND = custom_mode(4, 6)
+OFFBOARD = custom_mode(6)
+
+
+def armed(hb: Any) -> bool:
+    return bool(hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+
+
+def connect(address: str, timeout: float = 10.0, **kw: Any) -> MavlinkClient:
+    """A MavlinkClient on address once the vehicle's first HEARTBEAT has arrived (udpin
+    clients answer whoever spoke last, so this also tells the connection where to send)."""
+    c = MavlinkClient(address, **kw)
+    try:
+        hb = c.heartbeat(timeout=timeout, since=0)
+    except AssertionError:
+        c.close()
+        raise
+    c.target = (hb.get_srcSystem(), 1)
+    return c
+
+
+@pytest.fixture
+def mavlink() -> Iterator[Callable[..., MavlinkClient]]:
+    """connect(address, **kw) for this test; every connection is closed afterwards."""
+    opened: list[MavlinkClient] = []
+
+    def _connect(address: str, timeout: float = 10.0, wait_heartbeat: bool = True,
+                 **kw: Any) -> MavlinkClient:
+        c = connect(address, timeout, **kw) if wait_heartbeat else MavlinkClient(address, **kw)
+        opened.append(c)
+        return c
+
+    yield _connect
+    for c in opened:
+        c.close()
+
+
+def deg_e7(north_m: float, east_m: float, home: tuple[float, float, float] = HOME
+           ) -> tuple[int, int]:
+    """lat, lon (degE7) of a point north/east of home."""
+    from sitl.sensors.geo import ned_to_geodetic
+
+    lat, lon, _ = ned_to_geodetic(north_m, east_m, 0.0, *home)
+    return int(round(lat * 1e7)), int(round(lon * 1e7))
+
+
+# ------------------------------------------------------------------------ in-process vehicles
+def scenario_text(vehicle: str = "seed_x", *, params: dict[str, float] | None = None,
+                  noise: bool = False, seed: int = 0, position=None, velocity=None, euler=None,
+                  body_rates=None, armed: bool = False, extra: str = "") -> str:
+    """A scenario file's text for sitl.api.Sim: one vehicle file, its start, its parameters."""
+    initial = {"position": position, "velocity": velocity, "euler": euler,
+               "body_rates": body_rates}
+    lines = [f'vehicle = "{(VEHICLE_FILES / f"{vehicle}.toml").as_posix()}"', f"seed = {seed}",
+             "[run]", "duration = 1000.0", "[sensors]", f"noise = {str(noise).lower()}",
+             "[initial]", f"armed = {str(armed).lower()}"]
+    lines += [f"{k} = [{', '.join(repr(float(x)) for x in v)}]"
+              for k, v in initial.items() if v is not None]
+    if params:
+        lines.append("[params]")
+        lines += [f"{k} = {v!r}" for k, v in params.items()]
+    return "\n".join(lines) + "\n" + extra
+
+
+def api_sim(vehicle: str = "seed_x", *, count: int | None = None, **kw: Any):
+    """A sitl.api.Sim of configs/vehicles/<vehicle>.toml built from a scenario file (the
+    public way to set parameters, noise and the start state)."""
+    from sitl.api import Sim
+
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "scenario.toml"
+        path.write_text(scenario_text(vehicle, **kw))
+        return Sim.from_scenario(path, count)
+
+
+def finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
