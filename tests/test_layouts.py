@@ -75,29 +75,62 @@ def test_single_rotor_torque_signs(stem, rotor, signs):
         assert (abs(value) <= tol) if sign == 0 else (np.sign(value) == sign and abs(value) > tol)
 
 
+# the preset each document's formulas describe (reference_model, written from the documents)
+DOC_OF_PRESET = {LayoutPreset.X: "seed_x", LayoutPreset.PLUS: "seed_plus",
+                 LayoutPreset.PLUS_DOC002: "seed_plus_doc002"}
+
+
+def _doc_allocation(stem: str) -> np.ndarray:
+    """The documents' allocation, column by column: the wrench of one rotor at 1 rad/s."""
+    return np.column_stack([LAYOUTS[stem][0](np.eye(4)[k]) for k in range(4)])
+
+
 @pytest.mark.parametrize("preset", list(LayoutPreset))
 def test_allocation_round_trips(preset):
+    """The preset's allocation is the document's, and its mix inverts the document's physics:
+    wrench (document) -> squared speeds (mix) -> the same wrench, and back."""
     a = allocation_matrix(preset_rotors(preset, D), CT, CM)
-    np.testing.assert_allclose(a @ mixing_matrix(a), np.eye(4), rtol=0, atol=1e-12)
+    doc = _doc_allocation(DOC_OF_PRESET[preset])
+    np.testing.assert_allclose(a, doc, rtol=1e-12, atol=1e-20)
+    b = mixing_matrix(a)
+    np.testing.assert_allclose(doc @ b, np.eye(4), rtol=0, atol=1e-12)
     # square and invertible: the mix is the exact inverse, on both sides
-    np.testing.assert_allclose(mixing_matrix(a) @ a, np.eye(4), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b @ doc, np.eye(4), rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("stem", STEMS)
 @settings(max_examples=100, deadline=None, database=None)
 @given(speeds=speeds4)
 def test_mixer_recovers_rotor_speeds_from_their_wrench(stem, speeds):
+    """The vehicle's mix turns the wrench that the document says those speeds make back into
+    the speeds."""
     m = model(stem)
-    s2 = np.asarray(speeds) ** 2
-    np.testing.assert_allclose(m.mix @ (m.alloc @ s2), s2, rtol=0,
-                               atol=1e-9 * (1.0 + s2.max()))
+    o = np.asarray(speeds)
+    s2 = o ** 2
+    wrench = np.array(LAYOUTS[stem][0](o))
+    np.testing.assert_allclose(m.mix @ wrench, s2, rtol=0, atol=1e-9 * (1.0 + s2.max()))
 
 
 def test_hexacopter_allocation_round_trips():
-    """A custom layout with more rotors than wrench axes: A pinv(A) is still the identity."""
+    """A custom layout with more rotors than wrench axes: each rotor's column is its geometry
+    (thrust cT, roll -y cT, pitch x cT, yaw spin cM), and the pseudo-inverse mix reproduces any
+    wrench, sharing a pure thrust equally and a pure yaw between the two spin groups."""
     angles = np.radians(np.arange(6) * 60.0 + 30.0)
-    rotors = tuple(Rotor(0.3 * np.cos(a), 0.3 * np.sin(a), CCW if k % 2 == 0 else CW)
-                   for k, a in enumerate(angles))
+    spins = [CCW if k % 2 == 0 else CW for k in range(6)]
+    rotors = tuple(Rotor(0.3 * np.cos(a), 0.3 * np.sin(a), s) for a, s in zip(angles, spins))
     a = allocation_matrix(rotors, CT, CM)
-    np.testing.assert_allclose(a @ mixing_matrix(a), np.eye(4), rtol=0, atol=1e-12)
+    by_hand = np.array([[CT] * 6,
+                        [-0.3 * np.sin(x) * CT for x in angles],
+                        [0.3 * np.cos(x) * CT for x in angles],
+                        [s * CM for s in spins]])
+    np.testing.assert_allclose(a, by_hand, rtol=1e-12, atol=1e-20)
+    b = mixing_matrix(a)
+    np.testing.assert_allclose(by_hand @ b, np.eye(4), rtol=0, atol=1e-12)
+    rng = np.random.default_rng(1)
+    for wrench in rng.uniform(-1.0, 1.0, (20, 4)) * [20.0, 1.0, 1.0, 0.1]:
+        np.testing.assert_allclose(by_hand @ (b @ wrench), wrench, rtol=1e-9, atol=1e-12)
+    hover = b @ np.array([14.0, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(hover, 14.0 / (6 * CT), rtol=1e-12)
+    yaw = b @ np.array([0.0, 0.0, 0.0, 0.1])
+    np.testing.assert_allclose(yaw, [0.1 / (6 * CM) * s for s in spins], rtol=1e-12)
     np.testing.assert_array_equal(gyro_coefficients(rotors), [-1, 1, -1, 1, -1, 1])
