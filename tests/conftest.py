@@ -148,8 +148,8 @@ class MavlinkClient:
         wanted = _types(types)
         with self._cond:
             window = self.log[since:until]
-        return [rx.msg for rx in window
-                if (wanted is None or rx.msg.get_type() in wanted) and (pred is None or pred(rx.msg))]
+        return [rx.msg for rx in window if (wanted is None or rx.msg.get_type() in wanted)
+                and (pred is None or pred(rx.msg))]
 
     def rx(self, types: str | Iterable[str] | None = None, since: int = 0) -> list[Rx]:
         """As messages, with arrival times."""

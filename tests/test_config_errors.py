@@ -5,6 +5,7 @@ Every case runs the real command line, `python -m sitl simulate BAD.toml`, in a 
 
 from __future__ import annotations
 
+import math
 import re
 import shutil
 import subprocess
@@ -13,7 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from reference_model import REPO, VEHICLES
+from reference_model import (
+    CM, CT, D, GRAVITY, HOVER_SPEED, INERTIA, JRP, MASS, REPO, VEHICLES,
+)
 from sitl.config import ConfigError, load_scenario, load_vehicle
 
 SCENARIO = """\
@@ -113,10 +116,83 @@ def test_bad_config_gives_one_clear_line_and_exit_code_2(tmp_path, case):
     assert not (tmp_path / "out.csv").exists()      # nothing was run
 
 
+SCENARIOS = REPO / "configs" / "scenarios"
+PRESETS = REPO / "sitl" / "presets"
+# the documents' vehicle (reference_model): layout and gyroscopic inertia per file
+SHIPPED_VEHICLES = {"seed_x": ("x", JRP), "seed_plus": ("plus", JRP),
+                    "seed_plus_doc002": ("plus_doc002", 0.0)}
+
+
+def _kinds(setpoints) -> list[tuple[float, str, int | None]]:
+    return [(sp.t, sp.kind, sp.vehicle) for sp in setpoints]
+
+
 def test_the_shipped_configs_are_valid():
-    load_scenario(REPO / "configs" / "scenarios" / "seed_hover.toml")
-    for f in VEHICLES.glob("*.toml"):
-        load_vehicle(f)
+    """Every shipped vehicle (configs/ and the package's presets) and scenario loads, and says
+    what its comments promise: the documents' constants, the documents' hover case, the
+    swarm, the flight plan, the wind and faults."""
+    assert {f.stem for f in VEHICLES.glob("*.toml")} == set(SHIPPED_VEHICLES)
+    assert {f.stem for f in PRESETS.glob("*.toml")} == set(SHIPPED_VEHICLES)
+    for stem, (layout, jrp) in SHIPPED_VEHICLES.items():
+        v = load_vehicle(VEHICLES / f"{stem}.toml")
+        assert load_vehicle(PRESETS / f"{stem}.toml") == v       # the package ships the same
+        assert (v.name, v.mass, v.gravity, v.inertia) == (stem, MASS, GRAVITY, list(INERTIA))
+        r = v.rotors
+        assert (r.layout, r.arm_length, r.thrust_coefficient, r.gyro_inertia) == (layout, D, CT,
+                                                                                  jrp)
+        assert abs(r.torque_coefficient - CM) < 1e-12           # cM = 2 x 1.779e-7
+        assert (r.idle_speed, r.thrust_to_weight, r.custom) == (100.0, 2.0, None)
+
+    assert {f.stem for f in SCENARIOS.glob("*.toml")} == {
+        "seed_hover", "swarm4", "takeoff_hold_land", "wind_faults"}
+    hover = load_scenario(SCENARIOS / "seed_hover.toml")
+    c = hover.config
+    assert hover.vehicle_path == VEHICLES / "seed_x.toml" and hover.vehicle.name == "seed_x"
+    assert (c.initial.position, c.initial.velocity, c.initial.euler, c.initial.body_rates) == (
+        [0.0, 0.0, -1.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.5])
+    assert c.input is not None and len(c.input.rotor_speeds) == 4
+    assert all(abs(w - HOVER_SPEED) < 1e-3 for w in c.input.rotor_speeds)   # the hover speed
+    assert (c.run.duration, c.run.dt, c.run.integrator, c.run.ground) == (10.0, 0.001,
+                                                                           "document", False)
+    assert c.setpoints == [] and c.vehicles == [] and c.faults == [] and c.wind is None
+
+    swarm = load_scenario(SCENARIOS / "swarm4.toml")
+    c = swarm.config
+    assert [(e.position, e.yaw, e.instance) for e in c.vehicles] == [
+        (None, 0.0, None), ([0.0, 4.0, 0.0], 0.0, None), ([4.0, 0.0, 0.0], 1.5708, None),
+        ([4.0, 4.0, 0.0], 0.0, None)]
+    assert [(v.name, p) for v, p in swarm.fleet] == [
+        ("seed_x", VEHICLES / "seed_x.toml")] * 3 + [("seed_plus", VEHICLES / "seed_plus.toml")]
+    assert c.seed == 1 and _kinds(c.setpoints) == [(1.0, "arm", None), (1.5, "takeoff", None),
+                                                   (8.0, "goto", 3)]
+    assert c.setpoints[1].altitude == 5.0 and c.setpoints[2].position == [0.0, 0.0, -8.0]
+
+    plan = load_scenario(SCENARIOS / "takeoff_hold_land.toml")
+    c = plan.config
+    assert plan.vehicle.name == "seed_x" and c.initial.position == [0.0, 0.0, 0.0]
+    assert (c.run.duration, c.run.dt, c.run.integrator, c.run.ground, c.run.control_rate) == (
+        45.0, 0.001, "rk4", True, 250.0)
+    assert _kinds(c.setpoints) == [(0.0, "arm", None), (0.5, "takeoff", None),
+                                   (10.0, "goto", None), (18.0, "goto", None),
+                                   (24.0, "land", None)]
+    assert c.setpoints[1].altitude == 10.0
+    assert c.setpoints[2].position == c.setpoints[3].position == [10.0, 0.0, -10.0]
+    assert c.setpoints[2].yaw is None and abs(c.setpoints[3].yaw - math.pi / 2) < 1e-6
+
+    windy = load_scenario(SCENARIOS / "wind_faults.toml")
+    c = windy.config
+    assert c.initial.position == [0.0, 0.0, -10.0] and c.initial.armed and c.run.ground
+    assert c.wind is not None
+    assert (c.wind.mean, c.wind.turbulence, c.wind.turbulence_length) == ([4.0, 1.0, 0.0], 0.8,
+                                                                           50.0)
+    assert [(g.start, g.duration, g.velocity) for g in c.wind.gusts] == [(5.0, 3.0,
+                                                                          [0.0, 5.0, 0.0])]
+    assert [(d.start, d.force, d.frame) for d in c.disturbances] == [(8.0, [0.0, 0.0, 2.94],
+                                                                      "world")]
+    assert abs(c.disturbances[0].force[2] - 0.3 * GRAVITY) < 1e-9   # a 0.3 kg payload
+    assert [(f.t, f.kind, f.target, f.instance) for f in c.faults] == [
+        (15.0, "off", "gps", 0), (25.0, "off", "motor", 1)]
+    assert _kinds(c.setpoints) == [(0.0, "hold", None)]
 
 
 def test_missing_scenario_file(tmp_path):
