@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flight_helpers import ROOT, make_sim
+from flight_helpers import ROOT, make_simulation
 from sitl.config import load_scenario
 from sitl.output.csvlog import read_csv
 from sitl.engine.clock import ClockKind, Pacer
@@ -118,10 +118,14 @@ rotor_speeds = [0.0, 0.0, 0.0, 0.0]
 
 
 def test_real_time_pacer_does_not_run_ahead_of_the_wall_clock():
-    sim = make_sim(pos_ned_m=(0.0, 0.0, -5.0), armed_in_air=True)
+    sim = make_simulation(pos_ned_m=(0.0, 0.0, -5.0), armed_in_air=True)
     pacer = Pacer(ClockKind.REAL_TIME, speed_factor=10.0)
     start = time.perf_counter()
     pacer.start(sim.t_us)
     sim.run_until(1_000_000, pacer=pacer)
-    assert time.perf_counter() - start >= 0.1 * 0.95    # 1 s simulated at 10x
+    wall = time.perf_counter() - start
+    # 1 s simulated at 10x: at least 0.1 s of wall time (a pacer running ahead would take the
+    # ~0.01 s the steps cost); under 0.5 s (a pacer that over-sleeps, pacing at 2x or slower,
+    # however busy the machine: the pacer has 0.09 s of slack to spend on the steps)
+    assert 0.1 * 0.95 <= wall < 0.5, wall
     assert pacer.achieved_speed_factor(sim.t_us) <= 10.5

@@ -37,11 +37,12 @@ def test_document_rotors_map_onto_px4_motor_order(vehicle, order):
 def test_servo_output_raw_uses_px4_order_and_pwm_range():
     sim = make_sim()
     take_off(sim, 3.0, settle_s=3.0)
-    sim.bodies.rotor_speed_radps[0] = (100.0, 200.0, 300.0, 400.0)   # document numbering
-    snap = sim.snapshot(0)
-    ctx = LinkContext(1, px4.px4_motor_order(sim.models[0].rotors), 0, 488.0, 47.4, 8.5)
+    engine = sim.simulation       # the link's input: the engine's snapshot of the vehicle
+    engine.bodies.rotor_speed_radps[0] = (100.0, 200.0, 300.0, 400.0)   # document numbering
+    snap = engine.snapshot(0)
+    ctx = LinkContext(1, px4.px4_motor_order(model().rotors), 0, 488.0, 47.4, 8.5)
     msg = servo_output_raw(snap, ctx)
-    top = sim.models[0].max_speed_radps
+    top = model().max_speed_radps
     expect = [round(1000 + 1000 * w / top) for w in (200.0, 400.0, 100.0, 300.0)]
     assert [msg.servo1_raw, msg.servo2_raw, msg.servo3_raw, msg.servo4_raw] == expect
 

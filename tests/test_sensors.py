@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from flight_helpers import fly, make_sim
+from sitl.autopilot import commands as cmd
 from sitl.config.schema import HomeConfig, SensorNoiseConfig
 from sitl.physics.state import STATE_DIM, empty_state
 from sitl.sensors.geo import geodetic_to_ned, ned_to_geodetic
@@ -16,25 +17,30 @@ from sitl.sensors.suite import MAG_FIELD_NED_GAUSS, SensorSuite, pressure_pa
 def test_accelerometer_reads_minus_g_at_rest_and_zero_in_free_fall():
     sim = make_sim()                       # disarmed on the ground
     fly(sim, 0.1)
-    np.testing.assert_allclose(sim.sensors.accel_frd_mps2[0], (0.0, 0.0, -9.8), atol=1e-9)
+    np.testing.assert_allclose(sim.simulation.sensors.accel_frd_mps2[0], (0.0, 0.0, -9.8),
+                               atol=1e-9)
     sim = make_sim(pos_ned_m=(0.0, 0.0, -50.0))  # disarmed in the air: falls
     fly(sim, 0.5)
-    np.testing.assert_allclose(sim.sensors.accel_frd_mps2[0], 0.0, atol=1e-6)
+    assert sim.vehicle(0).truth.vel_ned_mps[2] > 4.0     # it is falling
+    np.testing.assert_allclose(sim.simulation.sensors.accel_frd_mps2[0], 0.0, atol=1e-6)
 
 
 def test_gps_and_baro_follow_the_vehicle_about_home():
     sim = make_sim()
-    ap = sim.autopilots[0]
-    ap.arm()
+    v = sim.vehicle(0)
+    assert v.command(cmd.Arm()).accepted
     fly(sim, 0.1)
-    ap.takeoff(10.0)
+    assert v.command(cmd.Takeoff(10.0)).accepted
     fly(sim, 8.0)
-    ap.goto((30.0, -20.0, -10.0))
+    assert v.command(cmd.Reposition(30.0, -20.0, -10.0)).accepted
     fly(sim, 15.0)
-    s, h = sim.sensors, sim.sensors.home
+    s = sim.simulation.sensors
+    h = s.home
     n, e, d = geodetic_to_ned(s.gps_lat_deg[0], s.gps_lon_deg[0], s.gps_alt_m[0],
                               h.latitude, h.longitude, h.altitude)
-    np.testing.assert_allclose((n, e, d), sim.truth[0, :3], atol=0.05)
+    truth = v.truth.pos_ned_m
+    np.testing.assert_allclose(truth, (30.0, -20.0, -10.0), atol=0.3)   # it went there
+    np.testing.assert_allclose((n, e, d), truth, atol=0.05)
     assert abs(s.baro_alt_m[0] - (h.altitude + 10.0)) < 0.2
     assert s.baro_pressure_pa[0] < pressure_pa(np.array([h.altitude]))[0]
 
