@@ -8,24 +8,20 @@ same code (sitl.engine.faults) on a simulated clock.
 from __future__ import annotations
 
 import asyncio
-import os
 import struct
 from pathlib import Path
 
 import numpy as np
 import pytest
+from pymavlink import mavutil
 
-os.environ["MAVLINK20"] = "1"
-from pymavlink import mavutil  # noqa: E402
-
-from sitl.api import FailureType, FailureUnit, Sim  # noqa: E402
-from sitl.autopilot import commands as cmd  # noqa: E402
-from sitl.config import ConfigError, load_scenario  # noqa: E402
-from sitl.physics.wind import WindModel  # noqa: E402
-from sitl.config.schema import WindConfig  # noqa: E402
-
-from async_helpers import connect_autopilot  # noqa: E402
-from live_vehicle import ROOT, live_vehicle  # noqa: E402
+from async_helpers import connect_autopilot
+from live_vehicle import ROOT, live_vehicle
+from sitl.api import FailureType, FailureUnit, Sim
+from sitl.autopilot import commands as cmd
+from sitl.config import ConfigError, load_scenario
+from sitl.config.schema import WindConfig
+from sitl.physics.wind import WindModel
 
 M = mavutil.mavlink
 VEHICLE = (ROOT / "configs/vehicles/seed_x.toml").as_posix()
@@ -53,68 +49,45 @@ def _int32_wire(v: int) -> float:
 
 
 # ------------------------------------------------------------------------------ MAVLink
-def _ack(c, command: int, timeout_s: float = 5.0):
-    while True:
-        m = c.recv_match(type="COMMAND_ACK", blocking=True, timeout=timeout_s)
-        assert m is not None, "no COMMAND_ACK"
-        if m.command == command:
-            return m
-
-
-def _statustexts(c, until: str, timeout_s: float = 5.0) -> list[str]:
-    seen = []
-    while True:
-        m = c.recv_match(type="STATUSTEXT", blocking=True, timeout=timeout_s)
-        assert m is not None, f"no STATUSTEXT {until!r}, saw {seen}"
-        seen.append(m.text)
-        if until in m.text:
-            return seen
-
-
-def _inject(c, unit: int, ftype: int, instance: int = 0) -> None:
-    c.mav.command_long_send(1, 1, M.MAV_CMD_INJECT_FAILURE, 0, unit, ftype, instance, 0, 0, 0, 0)
-
-
-def test_inject_failure_pymavlink_gated_by_sys_failure_en(tmp_path):
+def test_inject_failure_pymavlink_gated_by_sys_failure_en(tmp_path, mavlink):
     """Refused (DENIED + STATUSTEXT) while SYS_FAILURE_EN = 0; accepted once it is 1: GPS off
     shows as GPS_RAW_INT fix_type 0, a PX4 motor number stops that rotor, an unsupported kind
     is UNSUPPORTED."""
     with live_vehicle("--config", str(_scenario(tmp_path)), speed_factor=4.0) as v:
-        c = mavutil.mavlink_connection(v.pymavlink_address, source_system=255,
-                                       source_component=190)
-        try:
-            assert c.wait_heartbeat(timeout=10) is not None
-            _inject(c, M.FAILURE_UNIT_SENSOR_GPS, M.FAILURE_TYPE_OFF)
-            assert _ack(c, M.MAV_CMD_INJECT_FAILURE).result == M.MAV_RESULT_DENIED
-            _statustexts(c, "Failure injection disabled")
-            gps = c.recv_match(type="GPS_RAW_INT", blocking=True, timeout=5)
-            assert gps.fix_type == 3
+        c = mavlink(v.pymavlink_address)
+        gps, off = M.FAILURE_UNIT_SENSOR_GPS, M.FAILURE_TYPE_OFF
+        mark = c.mark()
+        assert c.command(M.MAV_CMD_INJECT_FAILURE, gps, off).result == M.MAV_RESULT_DENIED
+        c.expect_text("Failure injection disabled", since=mark)
+        c.expect("GPS_RAW_INT", since=mark)
+        assert {m.fix_type for m in c.messages("GPS_RAW_INT", since=mark)} == {3}
 
-            c.mav.param_set_send(1, 1, b"SYS_FAILURE_EN", _int32_wire(1), M.MAV_PARAM_TYPE_INT32)
-            c.recv_match(type="PARAM_VALUE", blocking=True, timeout=5)
-            _inject(c, M.FAILURE_UNIT_SENSOR_GPS, M.FAILURE_TYPE_OFF)
-            assert _ack(c, M.MAV_CMD_INJECT_FAILURE).result == M.MAV_RESULT_ACCEPTED
-            _statustexts(c, "Failure injected: gps off")
-            for _ in range(20):   # within a GPS period (125 ms of sim time)
-                gps = c.recv_match(type="GPS_RAW_INT", blocking=True, timeout=5)
-                if gps.fix_type == 0:
-                    break
-            assert gps.fix_type == 0 and gps.satellites_visible == 0
+        c.set_param("SYS_FAILURE_EN", 1)
+        mark = c.mark()
+        ack = c.command(M.MAV_CMD_INJECT_FAILURE, gps, off)
+        assert ack.result == M.MAV_RESULT_ACCEPTED
+        c.expect_text("Failure injected: gps off", since=mark)
+        lost = c.expect("GPS_RAW_INT", lambda m: m.fix_type == 0, since=mark)
+        assert lost.satellites_visible == 0
+        # sim time: the GPS samples at 8 Hz and GPS_RAW_INT streams at 5 Hz on this link, so
+        # the first report without a fix leaves at most 0.125 + 0.2 s after the command (plus
+        # the 20 ms by which sim_s of the ack can trail: it is the stream stamp before it)
+        assert 0.0 <= c.sim_s(lost) - c.sim_s(ack) <= 0.125 + 0.2 + 0.02
 
-            _inject(c, M.FAILURE_UNIT_SENSOR_GPS, M.FAILURE_TYPE_DELAYED)
-            assert _ack(c, M.MAV_CMD_INJECT_FAILURE).result == M.MAV_RESULT_UNSUPPORTED
+        mark = c.mark()
+        assert c.command(M.MAV_CMD_INJECT_FAILURE, gps,
+                         M.FAILURE_TYPE_DELAYED).result == M.MAV_RESULT_UNSUPPORTED
 
-            # PX4 motor 1 is the front-right rotor = rotor 2 of document 000's numbering; its
-            # output (SERVO_OUTPUT_RAW in PX4 order) drops to the stopped value
-            _inject(c, M.FAILURE_UNIT_SYSTEM_MOTOR, M.FAILURE_TYPE_OFF, 1)
-            assert _ack(c, M.MAV_CMD_INJECT_FAILURE).result == M.MAV_RESULT_ACCEPTED
-            for _ in range(50):
-                out = c.recv_match(type="SERVO_OUTPUT_RAW", blocking=True, timeout=5)
-                if out.servo1_raw <= 1000:
-                    break
-            assert out.servo1_raw <= 1000 and min(out.servo2_raw, out.servo3_raw) > 1000
-        finally:
-            c.close()
+        # PX4 motor 1 is the front-right rotor = rotor 2 of document 000's numbering; its
+        # output (SERVO_OUTPUT_RAW in PX4 order) drops to the stopped value
+        mark = c.mark()
+        ack = c.command(M.MAV_CMD_INJECT_FAILURE, M.FAILURE_UNIT_SYSTEM_MOTOR, off, 1)
+        assert ack.result == M.MAV_RESULT_ACCEPTED
+        out = c.expect("SERVO_OUTPUT_RAW", lambda m: m.servo1_raw <= 1000, since=mark)
+        assert min(out.servo2_raw, out.servo3_raw, out.servo4_raw) > 1000
+        assert c.sim_s(out) - c.sim_s(ack) <= 0.02 + 0.02 + 0.004   # 50 Hz stream, next tick
+        before = c.messages("SERVO_OUTPUT_RAW", since=0, until=c.index_of(ack))
+        assert before and all(m.servo1_raw > 1000 for m in before)   # it was spinning
 
 
 async def _mavsdk_failure(address: str) -> None:
@@ -164,9 +137,12 @@ def test_sys_failure_en_gates_the_command_path(tmp_path):
     res = v.command(cmd.InjectFailure(FailureUnit.SYSTEM_MOTOR, FailureType.OFF, 1))
     assert not res.accepted and "Failure injection disabled" in res.reason
     assert any("Failure injection disabled" in n.text for n in v.events())
-    sim.simulation.params[0].set("SYS_FAILURE_EN", 1)
+    sim.run_for(0.1)
+    assert v.rotor_speeds_radps[0] > 0.0
+    sim.simulation.params[0].set("SYS_FAILURE_EN", 1)    # as PARAM_SET does
     assert v.command(cmd.InjectFailure(FailureUnit.SYSTEM_MOTOR, FailureType.OFF, 1)).accepted
-    assert sim.simulation.rotor_health[0, 0] == 0.0
+    sim.run_for(0.01)
+    assert v.rotor_speeds_radps[0] == 0.0 and (v.rotor_speeds_radps[1:] > 0.0).all()
 
 
 def test_motor_off_in_hover_falls_to_the_ground(tmp_path):
@@ -284,16 +260,24 @@ def test_battery_low_shows_in_telemetry(tmp_path):
 def test_reboot_heals_every_fault(tmp_path):
     sim = _hover_sim(tmp_path, "[params]\nSYS_FAILURE_EN = 1\n")
     v = sim.vehicle(0)
-    v.inject_failure(FailureUnit.SYSTEM_MOTOR, FailureType.OFF, 0)
-    v.inject_failure(FailureUnit.SENSOR_GPS, FailureType.OFF)
-    v.inject_failure(FailureUnit.SYSTEM_BATTERY, FailureType.OFF)
+    s = sim.simulation
+    assert v.inject_failure(FailureUnit.SYSTEM_MOTOR, FailureType.OFF, 0).accepted
+    assert v.inject_failure(FailureUnit.SENSOR_GPS, FailureType.OFF).accepted
+    assert v.inject_failure(FailureUnit.SYSTEM_BATTERY, FailureType.OFF).accepted
     sim.run_until(3.0)
+    # every fault is active: all rotors stopped (it fell), no GPS fix, an empty battery
+    assert (v.rotor_speeds_radps == 0.0).all() and v.truth.pos_ned_m[2] == 0.0
+    assert s.sensors.gps_fix_type[0] == 0
+    assert s.snapshot(0).battery_remaining == 0.0
     assert v.command(cmd.Disarm(force=True)).accepted
     assert v.command(cmd.Reboot()).accepted
     sim.run_for(0.3)
-    assert sim.simulation.rotor_health[0].tolist() == [1.0] * 4
-    assert sim.simulation.sensors.gps_fix_type[0] == 3
-    assert sim.simulation.snapshot(0).battery_remaining > 0.9
+    assert s.rotor_health[0].tolist() == [1.0] * 4
+    assert s.sensors.gps_fix_type[0] == 3
+    assert s.snapshot(0).battery_remaining > 0.9
+    assert v.command(cmd.Arm()).accepted            # the rotors really turn again
+    sim.run_for(0.1)
+    assert (v.rotor_speeds_radps > 0.0).all()
 
 
 # ------------------------------------------------------------------------- the timeline
