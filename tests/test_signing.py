@@ -8,108 +8,111 @@ SYS_STATUS errors_count2).  Telemetry arrives signed; the key appears nowhere in
 
 from __future__ import annotations
 
-import os
 import time
 
 import pytest
+from pymavlink import mavutil
 
-os.environ["MAVLINK20"] = "1"
-from pymavlink import mavutil  # noqa: E402
-
-from live_vehicle import live_vehicle  # noqa: E402
-from sitl.links.mavlink.signing import SigningKeyError, load_key  # noqa: E402
+from conftest import HOLD, OFFBOARD, armed
+from live_vehicle import live_vehicle
+from sitl.links.mavlink.signing import SigningKeyError, load_key
 
 M = mavutil.mavlink
 KEY = bytes(range(1, 33))
 WRONG = bytes(range(101, 133))
+SETPOINTS = 10          # the unsigned offboard stream: 0.5 s at 20 Hz
+CHANGES = 4 + SETPOINTS  # state-changing messages each bad client sends
 
 
-def _client(port: int, key: bytes | None):
-    c = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255,
-                                   source_component=190)
-    if key is not None:   # allow_unsigned: a wrong-key client still hears the vehicle
-        c.setup_signing(key, sign_outgoing=True,
-                        allow_unsigned_callback=None if key == KEY else lambda *_: True)
-    hb = c.wait_heartbeat(timeout=10)
-    assert hb is not None
-    c.target_system, c.target_component = 1, 1
-    return c, hb
-
-
-def _wait(c, kind: str, seconds: float = 3.0, cond=lambda m: True):
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        m = c.recv_match(type=kind, blocking=True, timeout=0.1)
-        if m is not None and cond(m):
-            return m
-    return None
-
-
-def _try_everything(c) -> None:
-    """Every kind of state change, unsigned or wrongly signed."""
+def _try_everything(c, good) -> int:
+    """Every kind of state change, unsigned or wrongly signed, from c: arm, a parameter set, a
+    mode change (to AUTO.LAND), a mission upload and an offboard setpoint stream, during which
+    the good client asks for Offboard.  Returns the good client's COMMAND_ACK result."""
     c.mav.command_long_send(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
     c.mav.param_set_send(1, 1, b"MIS_TAKEOFF_ALT", 9.0, M.MAV_PARAM_TYPE_REAL32)
     c.mav.set_mode_send(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, (4 << 16) | (6 << 24))
     c.mav.mission_count_send(1, 1, 1, 0)
-    c.mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0b110111111000,
-                                             0, 0, -5, 0, 0, 0, 0, 0, 0, 0, 0)
+    for k in range(SETPOINTS):
+        c.mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0b110111111000,
+                                                 0, 0, -5, 0, 0, 0, 0, 0, 0, 0, 0)
+        if k == SETPOINTS // 2:   # a live stream would make Offboard acceptable now
+            result = good.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                  6).result
+        time.sleep(0.05)
+    return result
 
 
-def _sig_count(c, seconds: float = 4.0) -> int:
-    """The api link's rejected-unsigned counter from its STATUSTEXT report (0 if none)."""
+def _sig_count(c, since: int) -> int:
+    """The api link's rejected-unsigned counter from its latest STATUSTEXT report (0 if none)."""
     best = 0
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        m = c.recv_match(type="STATUSTEXT", blocking=True, timeout=0.1)
-        if m is not None and m.text.startswith("Link api:"):
-            words = m.text.split(":", 1)[1].split()
+    for text in c.texts(since):
+        if text.startswith("Link api:"):
+            words = text.split(":", 1)[1].split()
             best = max(best, dict(zip(words[::2], map(int, words[1::2]))).get("sig", 0))
     return best
 
 
-def test_only_the_right_key_changes_state(tmp_path):
+def _replay(good, msg, age_s: float) -> bytes:
+    """msg signed with the good client's key and link id, but age_s in the past: a packet
+    recorded earlier on its stream and sent again."""
+    enc = mavutil.mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    enc.signing.secret_key = KEY
+    enc.signing.link_id = good.mav.signing.link_id
+    enc.signing.timestamp = good.mav.signing.timestamp - int(age_s * 1e5)
+    enc.signing.sign_outgoing = True
+    return msg.pack(enc)
+
+
+def test_only_the_right_key_changes_state(tmp_path, mavlink):
     key_file = tmp_path / "key.hex"
     key_file.write_text(KEY.hex() + "\n")
     with live_vehicle("--signing-key-file", str(key_file), log_dir=tmp_path / "logs") as v:
         assert "signing on" in v.ready_line and KEY.hex() not in v.ready_line
-        good, hb = _client(v.gcs_port, KEY)          # the GCS link: the right key
-        assert hb._signed   # telemetry is signed with the key (pymavlink verified it)
+        good = mavlink(f"udpin:127.0.0.1:{v.gcs_port}", key=KEY)   # the GCS link: right key
+        assert good.messages("HEARTBEAT")[0]._signed   # telemetry is signed (pymavlink checked)
+        start = good.mark()
         for key in (None, WRONG):                      # the API link: no key, a wrong key
-            bad, _ = _client(v.api_port, key)
-            _try_everything(bad)
+            # (accept_unsigned: a wrong-key client still hears the vehicle)
+            bad = mavlink(f"udpin:127.0.0.1:{v.api_port}", key=key, accept_unsigned=True)
+            since = bad.mark()
+            offboard = _try_everything(bad, good)
+            assert offboard == M.MAV_RESULT_TEMPORARILY_REJECTED   # no setpoint got through
             # a read-only request is still answered without a key (as telemetry is)
             bad.mav.param_request_read_send(1, 1, b"MIS_TAKEOFF_ALT", -1)
-            pv = _wait(bad, "PARAM_VALUE")
-            assert pv is not None and pv.param_value == 2.5   # the set was not applied
-            if key is WRONG:
-                assert _sig_count(bad) >= 10   # the api link's report counts the rejections
-            bad.close()
-        hb = _wait(good, "HEARTBEAT", cond=lambda m: m.get_srcSystem() == 1)
-        assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
-        assert good.flightmode == "LOITER"
-        assert _wait(good, "MISSION_REQUEST_INT", 0.5) is None   # no upload started
-        st = _wait(good, "SYS_STATUS")
-        assert st.errors_count2 >= 10   # 5 unsigned + 5 wrongly signed, counted
+            pv = bad.expect("PARAM_VALUE", lambda m: m.param_id == "MIS_TAKEOFF_ALT", 3.0, since)
+            assert pv.param_value == 2.5                           # the set was not applied
+            time.sleep(0.5)   # the vehicle re-requests an upload item every 0.25 s
+            # nothing the bad client sent was acted on: no upload began, no command answered
+            assert bad.messages(("MISSION_REQUEST_INT", "MISSION_REQUEST", "COMMAND_ACK",
+                                 "MISSION_ACK"), since=since) == []
+            if key is WRONG:   # the api link's report counts every rejected message
+                bad.expect("STATUSTEXT", lambda m: m.text.startswith("Link api:")
+                           and _sig_count(bad, since) >= 2 * CHANGES, 5.0, since)
+        hb = good.heartbeat(since=good.mark())
+        assert not armed(hb) and hb.custom_mode == HOLD                 # not armed, not Land
+        assert not any(m.custom_mode == OFFBOARD for m in good.messages("HEARTBEAT"))
+        assert good.get_param("MIS_TAKEOFF_ALT") == 2.5
+        mark = good.mark()
+        good.mav.mission_request_list_send(1, 1, 0)
+        assert good.expect("MISSION_COUNT", since=mark).count == 0      # no mission stored
+        st = good.expect("SYS_STATUS", since=good.mark())
+        assert st.errors_count2 == 2 * CHANGES   # every unsigned / wrongly signed one counted
+        assert not any("MISSION" in m.get_type() and m.get_type() != "MISSION_CURRENT"
+                       for m in good.messages(since=start, until=mark))
         # the right key: accepted
-        good.mav.command_long_send(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0,
-                                   0)
-        ack = _wait(good, "COMMAND_ACK", cond=lambda m: m.command == 400)
-        assert ack is not None and ack.result == M.MAV_RESULT_ACCEPTED
-        assert _wait(good, "HEARTBEAT", cond=lambda m: m.base_mode
-                     & M.MAV_MODE_FLAG_SAFETY_ARMED) is not None
+        ack = good.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        assert ack.result == M.MAV_RESULT_ACCEPTED
+        good.heartbeat(armed, since=good.index_of(ack))
         # a replay of a correctly signed packet (old timestamp) is rejected
-        before = _wait(good, "SYS_STATUS").errors_count2
-        replay = good.mav.command_long_encode(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0,
+        before = good.expect("SYS_STATUS", since=good.mark()).errors_count2
+        disarm = good.mav.command_long_encode(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0,
                                               0, 0, 0, 0, 0)
-        buf = replay.pack(good.mav)
-        good.mav.signing.timestamp -= 10_000_000    # 100 s in the past
-        old = replay.pack(good.mav)
-        assert buf != old
-        good.write(old)
+        mark = good.mark()
+        good.conn.write(_replay(good, disarm, 100.0))
+        good.expect("SYS_STATUS", lambda m: m.errors_count2 == before + 1, 5.0, mark)
         time.sleep(0.3)
-        assert _wait(good, "SYS_STATUS", cond=lambda m: m.errors_count2 > before) is not None
-        assert _wait(good, "HEARTBEAT", cond=lambda m: m.get_srcSystem() == 1).base_mode \
-            & M.MAV_MODE_FLAG_SAFETY_ARMED
+        assert good.messages("COMMAND_ACK", since=mark) == []            # not acted on
+        assert armed(good.heartbeat(since=good.mark()))
     out = v.proc.stdout.read() + v.proc.stderr.read()
     assert KEY.hex() not in out and KEY.hex() not in v.ready_line
     tlog = (tmp_path / "logs" / "vehicle1.tlog").read_bytes()
