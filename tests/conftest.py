@@ -281,6 +281,81 @@ def mavlink() -> Iterator[Callable[..., MavlinkClient]]:
         c.close()
 
 
+# ------------------------------------------------------------------------ mission protocol
+class Item(NamedTuple):
+    """The fields of one MISSION_ITEM_INT a client sends (seq and mission_type: by position)."""
+
+    frame: int
+    command: int
+    param1: float = 0.0
+    param2: float = 0.0
+    param3: float = 0.0
+    param4: float = 0.0
+    x: int = 0
+    y: int = 0
+    z: float = 0.0
+    current: int = 0
+    autocontinue: int = 1
+
+
+def item_of(m: Any) -> Item:
+    return Item(m.frame, m.command, m.param1, m.param2, m.param3, m.param4, m.x, m.y, m.z,
+                m.current, m.autocontinue)
+
+
+def _f32(v: float) -> float | str:
+    """v as MAVLink carries it (float32); NaN compares equal to NaN."""
+    return "nan" if math.isnan(v) else struct.unpack("<f", struct.pack("<f", v))[0]
+
+
+def wire(item: Item) -> tuple:
+    """An item as it travels, field by field: what a download must return exactly."""
+    return (item.frame, item.command, *(_f32(p) for p in item[2:6]), item.x, item.y,
+            _f32(item.z), item.current, item.autocontinue)
+
+
+def send_item(c: MavlinkClient, seq: int, it: Item, mission_type: int = 0) -> None:
+    c.mav.mission_item_int_send(*c.target, seq, it.frame, it.command, it.current,
+                                it.autocontinue, it.param1, it.param2, it.param3, it.param4,
+                                it.x, it.y, it.z, mission_type)
+
+
+def upload(c: MavlinkClient, items: list[Item], mission_type: int = 0,
+           timeout: float = 10.0) -> Any:
+    """The whole upload micro-service as a ground station runs it; returns the MISSION_ACK."""
+    since = len(c.log)
+    c.mav.mission_count_send(*c.target, len(items), mission_type)
+    deadline = time.monotonic() + timeout
+    answered = since
+    while time.monotonic() < deadline:
+        m = c.wait(("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"),
+                   lambda m: m.mission_type == mission_type, deadline - time.monotonic(),
+                   answered)
+        if m is None:
+            break
+        answered = c.index_of(m) + 1
+        if m.get_type() == "MISSION_ACK":
+            return m
+        send_item(c, m.seq, items[m.seq], mission_type)
+    raise AssertionError(f"upload of {len(items)} items (type {mission_type}) did not finish")
+
+
+def download(c: MavlinkClient, mission_type: int = 0, timeout: float = 5.0) -> list[Item]:
+    """Every stored item of a mission type, requested one by one (then acknowledged)."""
+    since = len(c.log)
+    c.mav.mission_request_list_send(*c.target, mission_type)
+    count = c.expect("MISSION_COUNT", lambda m: m.mission_type == mission_type, timeout, since)
+    out = []
+    for seq in range(count.count):
+        since = len(c.log)
+        c.mav.mission_request_int_send(*c.target, seq, mission_type)
+        m = c.expect("MISSION_ITEM_INT", lambda m, seq=seq: m.seq == seq, timeout, since)
+        assert m.mission_type == mission_type
+        out.append(item_of(m))
+    c.mav.mission_ack_send(*c.target, M.MAV_MISSION_ACCEPTED, mission_type)
+    return out
+
+
 def deg_e7(north_m: float, east_m: float, home: tuple[float, float, float] = HOME
            ) -> tuple[int, int]:
     """lat, lon (degE7) of a point north/east of home."""

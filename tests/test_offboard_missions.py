@@ -4,28 +4,23 @@ from __future__ import annotations
 
 import asyncio
 import math
-import os
-import struct
-import sys
 import time
 
-os.environ["MAVLINK20"] = "1"
-from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan  # noqa: E402
-from mavsdk.asyncio.plugins.offboard import (  # noqa: E402
-    OffboardAsync, OffboardError, PositionNedYaw,
+import mavsdk_mission
+import mavsdk_offboard_attitude
+import mavsdk_offboard_velocity_body
+import pymavlink_mission_upload as pmu
+from _mavsdk_common import connect
+from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan
+from mavsdk.asyncio.plugins.offboard import OffboardAsync, OffboardError, PositionNedYaw
+from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
+from mavsdk.logging import log_subscribe
+from pymavlink import mavutil
+
+from conftest import (
+    HOLD, LAND, MISSION, OFFBOARD, Item, armed, deg_e7, download, upload, wire,
 )
-from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync  # noqa: E402
-from mavsdk.logging import log_subscribe  # noqa: E402
-from pymavlink import mavutil  # noqa: E402
-
-from live_vehicle import ROOT, live_vehicle  # noqa: E402
-
-sys.path.insert(0, str(ROOT / "gcs_scripts"))
-import mavsdk_mission  # noqa: E402
-import mavsdk_offboard_attitude  # noqa: E402
-import mavsdk_offboard_velocity_body  # noqa: E402
-import pymavlink_mission_upload as pmu  # noqa: E402
-from _mavsdk_common import connect  # noqa: E402
+from live_vehicle import live_vehicle
 
 log_subscribe(lambda *a: True)
 M = mavutil.mavlink
@@ -86,151 +81,189 @@ def test_mavsdk_velocity_body_and_attitude_move_the_right_way():
         assert abs(att["yaw_rate_deg_s"] - 30.0) < 3.0
 
 
-def _pm(address: str):
-    c = mavutil.mavlink_connection(address, source_system=255, source_component=190)
-    hb = c.wait_heartbeat(timeout=10)
-    assert hb is not None
-    c.target_component = 1
-    return c
+POSITION_YAW = 0b110111111000          # SET_POSITION_TARGET type_mask: position + yaw
 
 
-def _wait(c, types, pred, timeout):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        m = c.recv_match(type=types, blocking=True, timeout=0.5)
-        if m is not None and pred(m):
-            return m
-    return None
-
-
-def _latest(c, msg_type: str, seconds: float):
-    """The newest message of a type after reading for a while (skips what was queued)."""
-    last, end = None, time.monotonic() + seconds
-    while time.monotonic() < end:
-        m = c.recv_match(type=msg_type, blocking=True, timeout=0.2)
-        last = m or last
-    return last
-
-
-def test_offboard_needs_a_live_stream_and_loss_triggers_the_failsafe():
+def test_offboard_needs_a_live_stream_and_loss_triggers_the_failsafe(mavlink):
     with live_vehicle(speed_factor=2.0) as v:
-        c = _pm(v.pymavlink_address)
-        land = struct.unpack("<f", struct.pack("<i", 4))[0]            # INT32 4 = Land, bytewise
-        c.mav.param_set_send(1, 1, b"COM_OBL_RC_ACT", land, M.MAV_PARAM_TYPE_INT32)
-        assert _wait(c, "PARAM_VALUE", lambda m: m.param_id == "COM_OBL_RC_ACT", 3)
-        c.mav.command_long_send(1, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
-        ack = _wait(c, "COMMAND_ACK", lambda m: m.command == M.MAV_CMD_DO_SET_MODE, 3)
-        assert ack.result == M.MAV_RESULT_TEMPORARILY_REJECTED        # no stream yet
-        c.mav.command_long_send(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
-        mask = 0b110111111000                                          # position + yaw
+        c = mavlink(v.pymavlink_address)
+        assert c.set_param("COM_OBL_RC_ACT", 4).param_value != 0          # 4 = Land
+        ack = c.command(M.MAV_CMD_DO_SET_MODE, 1, 6)
+        assert ack.result == M.MAV_RESULT_TEMPORARILY_REJECTED            # no stream yet
+        assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
         start = time.monotonic()
-        accepted = False
+        accepted = None
         while time.monotonic() - start < 6.0:
-            c.mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_LOCAL_NED, mask,
-                                                     0, 0, -5.0, 0, 0, 0, 0, 0, 0, 0.0, 0)
-            if not accepted and time.monotonic() - start > 0.5:
-                c.mav.command_long_send(1, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
-                ack = _wait(c, "COMMAND_ACK", lambda m: m.command == M.MAV_CMD_DO_SET_MODE, 1)
-                accepted = ack is not None and ack.result == M.MAV_RESULT_ACCEPTED
-                assert accepted
-            time.sleep(0.05)                                            # 20 Hz wall clock
-        stopped = time.monotonic()                                      # the stream dies
-        hb = _wait(c, "HEARTBEAT", lambda m: m.get_srcComponent() == 1, 3)
-        assert hb.custom_mode == 6 << 16                                # OFFBOARD
-        pos = _latest(c, "LOCAL_POSITION_NED", 0.5)
-        assert abs(pos.z + 5.0) < 0.5                                   # flew the setpoint
-        text = _wait(c, "STATUSTEXT", lambda m: "Failsafe" in m.text, 10)
-        assert text is not None and "landing" in text.text
-        assert time.monotonic() - stopped >= 0.9                        # COM_OF_LOSS_T = 1 s
-        hb = _wait(c, "HEARTBEAT", lambda m: m.custom_mode == (4 << 16) | (6 << 24), 5)
-        assert hb is not None                                           # AUTO.LAND
-        c.close()
+            c.mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_LOCAL_NED,
+                                                     POSITION_YAW, 0, 0, -5.0, 0, 0, 0, 0, 0,
+                                                     0, 0.0, 0)
+            last_sent = time.monotonic()
+            if accepted is None and last_sent - start > 0.5:
+                accepted = c.command(M.MAV_CMD_DO_SET_MODE, 1, 6).result
+                assert accepted == M.MAV_RESULT_ACCEPTED
+            time.sleep(0.05)                                              # 20 Hz wall clock
+        stopped = c.mark()                                                # the stream dies
+        went = c.heartbeat(lambda m: m.custom_mode == OFFBOARD, since=0)
+        assert {m.custom_mode for m in c.messages("HEARTBEAT", since=c.index_of(went),
+                                                  until=stopped)} == {OFFBOARD}   # stayed
+        pos = c.messages("LOCAL_POSITION_NED", until=stopped)[-1]
+        assert abs(pos.z + 5.0) < 0.5                                     # flew the setpoint
+        rx = c.wait_rx("STATUSTEXT", lambda m: m.text.startswith("Failsafe"), 10.0, stopped)
+        assert rx is not None, c.texts(stopped)
+        assert rx.msg.text == "Failsafe: offboard signal lost, landing"
+        # COM_OF_LOSS_T = 1 s on the client's clock (wall time, whatever the speed factor):
+        # never before 1 s after the last setpoint left (its receipt is later still), and
+        # soon after: the vehicle judges the stream every control period (2 ms of wall time
+        # at 2x); 2 s leaves room for a loaded machine, not for a watch on another clock
+        # (sim time at 2x would fire at 0.5 s)
+        assert 1.0 <= rx.t - last_sent <= 2.0, rx.t - last_sent
+        hb = c.heartbeat(lambda m: m.custom_mode == LAND, 5.0, c.index_of(rx.msg))
+        assert armed(hb)                                                  # AUTO.LAND
 
 
-def test_mavsdk_mission_upload_download_fly_pause_resume_and_clear():
+def _mission_items() -> list[MissionItem]:
+    """Every MissionItem field MAVSDK carries through the mission protocol, varied."""
+    cam = MissionItem.CameraAction
+    act = MissionItem.VehicleAction
+    return [
+        MissionItem(latitude_deg=47.3978, longitude_deg=8.5456, relative_altitude_m=10.0,
+                    speed_m_s=4.0, is_fly_through=False, gimbal_pitch_deg=-30.0,
+                    gimbal_yaw_deg=15.0, camera_action=cam.TAKE_PHOTO, loiter_time_s=2.0,
+                    camera_photo_interval_s=1.0, acceptance_radius_m=1.5, yaw_deg=90.0,
+                    camera_photo_distance_m=math.nan, vehicle_action=act.NONE),
+        MissionItem(latitude_deg=47.3979, longitude_deg=8.5457, relative_altitude_m=11.5,
+                    speed_m_s=2.5, is_fly_through=True, gimbal_pitch_deg=-45.0,
+                    gimbal_yaw_deg=0.0, camera_action=cam.START_PHOTO_INTERVAL,
+                    loiter_time_s=math.nan, camera_photo_interval_s=2.5,
+                    acceptance_radius_m=3.0, yaw_deg=-45.0, camera_photo_distance_m=math.nan,
+                    vehicle_action=act.NONE),
+        MissionItem(latitude_deg=47.398, longitude_deg=8.5455, relative_altitude_m=12.0,
+                    speed_m_s=6.0, is_fly_through=False, gimbal_pitch_deg=-10.0,
+                    gimbal_yaw_deg=-20.0, camera_action=cam.STOP_PHOTO_INTERVAL,
+                    loiter_time_s=math.nan, camera_photo_interval_s=1.0,
+                    acceptance_radius_m=0.5, yaw_deg=180.0, camera_photo_distance_m=math.nan,
+                    vehicle_action=act.LAND),
+    ]
+
+
+FIELDS = ("latitude_deg", "longitude_deg", "relative_altitude_m", "speed_m_s", "is_fly_through",
+          "gimbal_pitch_deg", "gimbal_yaw_deg", "camera_action", "loiter_time_s",
+          "camera_photo_interval_s", "acceptance_radius_m", "yaw_deg",
+          "camera_photo_distance_m", "vehicle_action")
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, float) and isinstance(b, float):
+        return (math.isnan(a) and math.isnan(b)) or abs(a - b) <= 1e-6 * max(1.0, abs(a))
+    return a == b
+
+
+def test_mavsdk_mission_upload_download_fly_pause_resume_and_clear(mavlink):
     with live_vehicle(speed_factor=5.0) as v:
+        gcs = mavlink(v.pymavlink_address)          # a ground station watching on the side
+        watch = gcs.mark()
         progress = mavsdk_mission.run(v.mavsdk_address, 120.0)
         currents = [cur for cur, _ in progress]
         assert currents == sorted(currents) and currents[-1] == 4 and progress[-1] == (4, 4)
         assert len(set(currents)) >= 3
 
+        # the pause, as the ground station saw it: Mission -> Hold (mission PAUSED, the vehicle
+        # stops and stays) -> Mission again from the same item
+        beats = [m for m in gcs.messages("HEARTBEAT", since=watch) if m.get_srcComponent() == 1]
+        modes = [m.custom_mode for k, m in enumerate(beats)
+                 if k == 0 or m.custom_mode != beats[k - 1].custom_mode]
+        # (the return after the mission is a mission item: it flies in Mission mode)
+        assert modes[modes.index(MISSION):] == [MISSION, HOLD, MISSION], modes
+        first_mission = next(m for m in beats if m.custom_mode == MISSION)
+        paused = next(m for m in beats[beats.index(first_mission):] if m.custom_mode == HOLD)
+        resumed = next(m for m in beats[beats.index(paused):] if m.custom_mode == MISSION)
+        p, r = gcs.index_of(paused), gcs.index_of(resumed)
+        # MISSION_CURRENT says PAUSED all along (the mode heartbeat may trail a mode change by
+        # one 50 Hz stream period, 20 ms of sim time, so the edges get 0.1 s)
+        t_pause, t_resume = gcs.sim_s(paused), gcs.sim_s(resumed)
+        during = [m for m in gcs.messages("MISSION_CURRENT", since=p, until=r)
+                  if t_pause + 0.1 <= gcs.sim_s(m) <= t_resume - 0.1]
+        assert len(during) >= 3 and all(m.mission_state == 4 for m in during), [
+            (m.seq, m.mission_state, gcs.sim_s(m)) for m in during]      # MISSION_STATE_PAUSED
+        seq_at_pause = gcs.messages("MISSION_CURRENT", since=watch, until=p)[-1].seq
+        again = next(m for m in gcs.messages("MISSION_CURRENT", since=p) if m.mission_state == 3)
+        assert again.seq == seq_at_pause                                  # ACTIVE, same item
+        held = [m for m in gcs.messages("LOCAL_POSITION_NED", since=p, until=r)
+                if m.time_boot_ms / 1000.0 >= t_pause + 3.0]   # braked from 5 m/s by then
+        assert len(held) >= 10, len(held)                        # 1 s of wall time = 5 s sim
+        assert max(math.hypot(m.vx, m.vy) for m in held) < 0.3
+        assert max(math.hypot(m.x - held[0].x, m.y - held[0].y) for m in held) < 0.3
+        moving = gcs.messages("LOCAL_POSITION_NED", since=r)
+        assert max(math.hypot(m.vx, m.vy) for m in moving) > 3.0          # and on it went
+
         async def roundtrip() -> tuple[list, int]:
             mavsdk, system = await connect(v.mavsdk_address, 20.0)
             mis = MissionAsync(system)
-            items = [MissionItem(latitude_deg=47.3978 + k * 1e-4, longitude_deg=8.5456,
-                                 relative_altitude_m=10.0 + k, speed_m_s=4.0,
-                                 is_fly_through=False, acceptance_radius_m=1.5) for k in range(4)]
-            await mis.upload_mission(MissionPlan(items))
+            await mis.set_return_to_launch_after_mission(True)
+            await mis.upload_mission(MissionPlan(_mission_items()))
             back = (await mis.download_mission()).mission_items
+            rtl = await mis.get_return_to_launch_after_mission()
             await mis.clear_mission()
             after = (await mis.download_mission()).mission_items
             del mavsdk
-            return [(i, b) for i, b in zip(items, back)], len(back), len(after)
+            return back, rtl, after
 
-        pairs, n_back, n_after = asyncio.run(asyncio.wait_for(roundtrip(), 60))
-        assert n_back == 4 and n_after == 0
-        for a, b in pairs:
-            assert abs(a.latitude_deg - b.latitude_deg) < 1e-7
-            assert abs(a.relative_altitude_m - b.relative_altitude_m) < 1e-3
-            assert abs(a.speed_m_s - b.speed_m_s) < 1e-3
+        back, rtl, after = asyncio.run(asyncio.wait_for(roundtrip(), 60))
+        assert rtl is True and after == []
+        sent = _mission_items()
+        assert len(back) == len(sent)
+        for k, (a, b) in enumerate(zip(sent, back)):
+            diff = [(f, getattr(a, f), getattr(b, f)) for f in FIELDS
+                    if not _same(getattr(a, f), getattr(b, f))]
+            assert diff == [], (k, diff)
 
 
-def test_pymavlink_do_jump_mission_and_invalid_upload_keeps_old_mission():
+def test_pymavlink_do_jump_mission_and_invalid_upload_keeps_old_mission(mavlink):
     with live_vehicle(speed_factor=10.0) as v:
-        c = _pm(v.pymavlink_address)
-        items = pmu.build_items(jump_to=1, repeats=2)
-        items = [(f, cmd, p1, p2, p3, p4, x, y, z) for f, cmd, p1, p2, p3, p4, x, y, z in items]
-        assert len(items) == 20 and pmu.upload(c, items) == M.MAV_MISSION_ACCEPTED
-        bad = [items[0], (M.MAV_FRAME_LOCAL_OFFSET_NED, M.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 5, 5,
-                          -3.0)]
-        assert pmu.upload(c, bad) == M.MAV_MISSION_UNSUPPORTED_FRAME
-        assert len(pmu.download(c)) == 20                                # the old one survives
-        c.mav.command_long_send(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
-        c.mav.command_long_send(1, 1, M.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0)
-        reached = []
-        deadline = time.monotonic() + 90
-        while time.monotonic() < deadline:
-            m = c.recv_match(type=["MISSION_ITEM_REACHED", "HEARTBEAT"], blocking=True,
-                             timeout=1)
-            if m is None:
-                continue
-            if m.get_type() == "MISSION_ITEM_REACHED":
-                reached.append(m.seq)
-            elif reached and reached[-1] == 19 and not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED:
-                break
-        laps = [s for s in reached if s == 17]
-        assert len(laps) == 3                       # the circle flown once plus 2 jumps
-        assert reached.count(18) == 3 and reached[-1] == 19
-        assert reached[:2] == [0, 1]
-        cur = _wait(c, "MISSION_CURRENT", lambda m: True, 3)
-        assert cur.mission_state == 5               # COMPLETE
-        c.close()
+        c = mavlink(v.pymavlink_address)
+        raw = pmu.build_items(jump_to=1, repeats=2)
+        items = [Item(f, cmd, p1, p2, p3, p4, x, y, z, current=int(k == 0))
+                 for k, (f, cmd, p1, p2, p3, p4, x, y, z) in enumerate(raw)]
+        assert len(items) == 20 and upload(c, items).type == M.MAV_MISSION_ACCEPTED
+        assert [wire(i) for i in download(c)] == [wire(i) for i in items]   # field by field
+        bad = [items[0], Item(M.MAV_FRAME_LOCAL_OFFSET_NED, M.MAV_CMD_NAV_WAYPOINT, x=5, y=5,
+                              z=-3.0)]
+        assert upload(c, bad).type == M.MAV_MISSION_UNSUPPORTED_FRAME
+        assert [wire(i) for i in download(c)] == [wire(i) for i in items]   # the old one stays
+        start = c.mark()
+        assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+        assert c.command(M.MAV_CMD_MISSION_START).result == M.MAV_RESULT_ACCEPTED
+        last = c.expect("MISSION_ITEM_REACHED", lambda m: m.seq == 19, 90.0, start)
+        c.heartbeat(lambda m: not armed(m), 30.0, c.index_of(last))          # landed home
+        reached = [m.seq for m in c.messages("MISSION_ITEM_REACHED", since=start)]
+        # takeoff, the circle once, then twice more from item 1 (the jump), then return
+        assert reached == [0] + list(range(1, 19)) + list(range(1, 19)) * 2 + [19], reached
+        cur = c.expect("MISSION_CURRENT", since=c.mark())
+        assert cur.mission_state == 5                                        # COMPLETE
 
 
-def test_fence_and_rally_are_stored_and_set_current_is_answered():
+def test_fence_and_rally_are_stored_and_returned_exactly_and_set_current_is_answered(mavlink):
     with live_vehicle(speed_factor=5.0) as v:
-        c = _pm(v.pymavlink_address)
-        fence = [(M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, 4, 0, 0, 0,
-                  473970000 + k * 1000, 85450000 + (k % 2) * 1000, 0.0) for k in range(4)]
-        for mtype, items in ((1, fence), (0, pmu.build_items())):
-            c.mav.mission_count_send(1, 1, len(items), mtype)
-            while True:
-                m = c.recv_match(type=["MISSION_REQUEST_INT", "MISSION_ACK"], blocking=True,
-                                 timeout=3)
-                assert m is not None
-                if m.get_type() == "MISSION_ACK":
-                    assert m.type == M.MAV_MISSION_ACCEPTED and m.mission_type == mtype
-                    break
-                f, cmd, p1, p2, p3, p4, x, y, z = items[m.seq]
-                c.mav.mission_item_int_send(1, 1, m.seq, f, cmd, 0, 1, p1, p2, p3, p4, x, y, z,
-                                            mtype)
-        c.mav.mission_request_list_send(1, 1, 1)
-        assert c.recv_match(type="MISSION_COUNT", blocking=True, timeout=3).count == 4
-        c.mav.mission_request_int_send(1, 1, 2, 1)
-        item = c.recv_match(type="MISSION_ITEM_INT", blocking=True, timeout=3)
-        assert (item.command, item.x, item.y, item.mission_type) == (fence[2][1], fence[2][6],
-                                                                     fence[2][7], 1)
+        c = mavlink(v.pymavlink_address)
+        fence = [Item(M.MAV_FRAME_GLOBAL_INT, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, 4.0,
+                      x=473970000 + k * 1000, y=85450000 + (k % 2) * 1000)
+                 for k in range(4)] + [
+            Item(M.MAV_FRAME_GLOBAL_INT, M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, 7.5,
+                 x=473975000, y=85452000)]
+        rally = [Item(M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_RALLY_POINT,
+                      x=x, y=y, z=z) for x, y, z in ((*deg_e7(30.0, -10.0), 15.0),
+                                                     (*deg_e7(-20.0, 25.0), 22.5))]
+        mission = [Item(f, cmd, p1, p2, p3, p4, x, y, z) for f, cmd, p1, p2, p3, p4, x, y, z
+                   in pmu.build_items()]
+        for mtype, items in ((M.MAV_MISSION_TYPE_FENCE, fence), (M.MAV_MISSION_TYPE_RALLY, rally),
+                             (M.MAV_MISSION_TYPE_MISSION, mission)):
+            ack = upload(c, items, mtype)
+            assert (ack.type, ack.mission_type) == (M.MAV_MISSION_ACCEPTED, mtype)
+        for mtype, items in ((M.MAV_MISSION_TYPE_FENCE, fence), (M.MAV_MISSION_TYPE_RALLY, rally),
+                             (M.MAV_MISSION_TYPE_MISSION, mission)):
+            assert [wire(i) for i in download(c, mtype)] == [wire(i) for i in items], mtype
+        mark = c.mark()
         c.mav.mission_set_current_send(1, 1, 7)
-        cur = _wait(c, "MISSION_CURRENT", lambda m: m.seq == 7, 3)
-        assert cur is not None and cur.total == 20
-        c.close()
+        cur = c.expect("MISSION_CURRENT", lambda m: m.seq == 7, 3.0, mark)
+        assert cur.total == 20
+        assert all(m.seq == 7 for m in c.messages("MISSION_CURRENT", since=c.index_of(cur)))
