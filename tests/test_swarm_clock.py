@@ -11,17 +11,14 @@ import sys
 import time
 
 import pytest
+from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.param import ParamAsync
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+from mavsdk.logging import log_subscribe
 
-os.environ.setdefault("MAVLINK20", "1")
-from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402
-from mavsdk.asyncio.plugins.param import ParamAsync  # noqa: E402
-from mavsdk.asyncio.plugins.telemetry import TelemetryAsync  # noqa: E402
-from mavsdk.logging import log_subscribe  # noqa: E402
-from pymavlink import mavutil  # noqa: E402
-
-from async_helpers import connect_autopilot, negate, poll  # noqa: E402
-from live_vehicle import ROOT, free_udp_ports, live_vehicle  # noqa: E402
-from sitl.links.control import ControlClient  # noqa: E402
+from async_helpers import connect_autopilot, negate, poll
+from live_vehicle import ROOT, free_udp_ports, live_vehicle
+from sitl.links.control import ControlClient
 
 # CPU-heavy or timing-sensitive: one xdist worker runs this group in turn (make test uses
 # --dist loadgroup), so a 20x clock is never starved by a 12-vehicle world next door
@@ -42,7 +39,7 @@ def swarm():
         yield v
 
 
-def test_ready_lines_name_every_vehicle_and_the_ports_answer_as_printed(swarm):
+def test_ready_lines_name_every_vehicle_and_the_ports_answer_as_printed(swarm, mavlink):
     parsed = [READY.search(line) for line in swarm.ready_lines]
     assert all(parsed), swarm.ready_lines
     starts = set()
@@ -55,23 +52,15 @@ def test_ready_lines_name_every_vehicle_and_the_ports_answer_as_printed(swarm):
     assert len(starts) == COUNT   # spawn points spread: no two vehicles start at one spot
     # every printed API port carries exactly its vehicle; the GCS port carries all of them
     for k in (0, 4, COUNT - 1):
-        conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{swarm.api_port + k}")
-        try:
-            hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=5.0)
-            assert hb is not None and hb.get_srcSystem() == k + 1
-        finally:
-            conn.close()
-    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{swarm.gcs_port}")
-    try:
-        seen: set[int] = set()
-        deadline = time.monotonic() + 10.0
-        while len(seen) < COUNT and time.monotonic() < deadline:
-            hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=1.0)
-            if hb is not None:
-                seen.add(hb.get_srcSystem())
-        assert seen == set(range(1, COUNT + 1))
-    finally:
-        conn.close()
+        conn = mavlink(f"udpin:127.0.0.1:{swarm.api_port + k}")   # (after a HEARTBEAT)
+        conn.expect(None, lambda m: len(conn.log) >= 100, 5.0, since=0)
+        assert {m.get_srcSystem() for m in conn.messages()} == {k + 1}
+    conn = mavlink(f"udpin:127.0.0.1:{swarm.gcs_port}")
+    deadline = time.monotonic() + 10.0
+    while len({m.get_srcSystem() for m in conn.messages("HEARTBEAT")}) < COUNT:
+        assert time.monotonic() < deadline, {m.get_srcSystem() for m in conn.messages("HEARTBEAT")}
+        time.sleep(0.2)
+    assert {m.get_srcSystem() for m in conn.messages("HEARTBEAT")} == set(range(1, COUNT + 1))
 
 
 async def _fly_one(address: str, sysid: int, altitude_m: float) -> float:
@@ -96,7 +85,7 @@ async def _fly_one(address: str, sysid: int, altitude_m: float) -> float:
 
 
 
-def test_two_mavsdk_clients_fly_two_vehicles_of_ten_at_the_same_time(swarm):
+def test_two_mavsdk_clients_fly_two_vehicles_of_ten_at_the_same_time(swarm, mavlink):
     async def both():
         return await asyncio.gather(
             _fly_one(swarm.mavsdk_address_of(2), 3, 3.0),
@@ -105,12 +94,9 @@ def test_two_mavsdk_clients_fly_two_vehicles_of_ten_at_the_same_time(swarm):
     alt3, alt8 = asyncio.run(asyncio.wait_for(both(), 120.0))
     assert abs(alt3 - 3.0) < 0.3 and abs(alt8 - 6.0) < 0.3
     # the others never moved: a listener on vehicle 5's API port sees it on the ground
-    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{swarm.api_port + 4}")
-    try:
-        pos = conn.recv_match(type="LOCAL_POSITION_NED", blocking=True, timeout=5.0)
-        assert pos is not None and abs(pos.z) < 0.01
-    finally:
-        conn.close()
+    conn = mavlink(f"udpin:127.0.0.1:{swarm.api_port + 4}")
+    pos = conn.expect("LOCAL_POSITION_NED", since=0)
+    assert abs(pos.z) < 0.01 and {m.get_srcSystem() for m in conn.messages()} == {5}
     assert swarm.proc.poll() is None
 
 
@@ -175,30 +161,36 @@ def test_lockstep_step_advances_exactly_n_physics_steps():
     assert "stopped at t = 2.001 s simulated (2001 physics steps)" in out
 
 
-def test_speed_factor_20_measured_over_5_simulated_seconds():
-    """Sim time against the wall clock over 5 simulated s (0.25 s wall), as a client sees it.
-    A busy CI core can stall a window; up to five windows are tried and one must hold."""
+def test_speed_factor_20_measured_over_20_simulated_seconds():
+    """Sim time against the wall clock at 20x, from the clock channel's status, which reads
+    the simulation time and the wall time the run has spent (run_wall_s) under one lock: no
+    network delay in the figures.  Checked at every sample, not just once."""
     (port,) = free_udp_ports(1)
     proc = _sitl("--speed-factor", "20", "--control-port", str(port), *_private_ports())
     try:
         c = _wait_control(port, proc)
         c.status()
         time.sleep(0.3)  # past start-up
-        measured = []
-        for _ in range(5):
-            w0, s0 = time.perf_counter(), c.status()
-            while True:
-                w1, s1 = time.perf_counter(), c.status()
-                if s1["t_us"] - s0["t_us"] >= 5_000_000:
-                    break
-                time.sleep(0.01)
-            measured.append((s1["t_us"] - s0["t_us"]) * 1e-6 / (w1 - w0))
-            if 19.0 <= measured[-1] <= 21.0:
-                break
-        assert 19.0 <= measured[-1] <= 21.0, measured
-        # the clock's own figure is cumulative since the run began (a stall of a busy CI core
-        # included, which the sleep-debt pacer then makes up)
-        assert 17.0 <= s1["achieved_speed_factor"] <= 21.0, s1
+        w0, s0 = time.perf_counter(), c.status()
+        samples = [s0]
+        while samples[-1]["t_us"] - s0["t_us"] < 20_000_000:
+            time.sleep(0.01)
+            samples.append(c.status())
+        w1, s1 = time.perf_counter(), samples[-1]
+        # never ahead: the pacer sleeps after every control period, so sim time leads
+        # 20 x the wall time since the start by at most one period (4 ms of sim time)
+        ahead = [s["t_us"] * 1e-6 - 20.0 * s["run_wall_s"] for s in samples]
+        assert max(ahead) <= 0.004 + 1e-4, max(ahead)
+        # and keeping up: 20 simulated s (1 s of wall time) at 19..21x; the lower bound
+        # allows a 50 ms stall of a busy core at the window's end (the sleep-debt pacer
+        # repays any earlier one), the upper one is the pacer's own (see above)
+        rate = (s1["t_us"] - s0["t_us"]) * 1e-6 / (s1["run_wall_s"] - s0["run_wall_s"])
+        assert 19.0 <= rate <= 21.0, rate
+        # the vehicle's wall clock is the client's: the window took as long for both (the
+        # two status round trips on loopback differ by well under 50 ms)
+        assert abs((w1 - w0) - (s1["run_wall_s"] - s0["run_wall_s"])) < 0.05
+        # the clock's own figure is cumulative since the run began (start-up included)
+        assert 17.0 <= s1["achieved_speed_factor"] <= 20.0 + 0.004 / s1["run_wall_s"], s1
         c.close()
     finally:
         _stop(proc)
