@@ -142,6 +142,18 @@ class MavlinkClient:
                                  f"of {types} arrived: {[str(x)[:160] for x in seen[-8:]]}")
         return m
 
+    def until(self, cond: Callable[[], Any], timeout: float = 5.0, what: str = "") -> Any:
+        """Wait until cond() is truthy (re-checked every 20 ms while messages arrive); return
+        its value, or fail the test after timeout s."""
+        deadline = time.monotonic() + timeout
+        while True:
+            value = cond()
+            if value:
+                return value
+            if time.monotonic() >= deadline:
+                raise AssertionError(f"timed out after {timeout} s on {self.address}: {what}")
+            time.sleep(0.02)
+
     def messages(self, types: str | Iterable[str] | None = None, pred: Match | None = None,
                  since: int = 0, until: int | None = None) -> list[Any]:
         """Every message so far (of types, matching pred) from index since up to until."""

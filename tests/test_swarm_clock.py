@@ -53,13 +53,11 @@ def test_ready_lines_name_every_vehicle_and_the_ports_answer_as_printed(swarm, m
     # every printed API port carries exactly its vehicle; the GCS port carries all of them
     for k in (0, 4, COUNT - 1):
         conn = mavlink(f"udpin:127.0.0.1:{swarm.api_port + k}")   # (after a HEARTBEAT)
-        conn.expect(None, lambda m: len(conn.log) >= 100, 5.0, since=0)
+        conn.until(lambda: len(conn.log) >= 100, 5.0, "100 messages")
         assert {m.get_srcSystem() for m in conn.messages()} == {k + 1}
     conn = mavlink(f"udpin:127.0.0.1:{swarm.gcs_port}")
-    deadline = time.monotonic() + 10.0
-    while len({m.get_srcSystem() for m in conn.messages("HEARTBEAT")}) < COUNT:
-        assert time.monotonic() < deadline, {m.get_srcSystem() for m in conn.messages("HEARTBEAT")}
-        time.sleep(0.2)
+    conn.until(lambda: len({m.get_srcSystem() for m in conn.messages("HEARTBEAT")}) == COUNT,
+               10.0, "a HEARTBEAT of every vehicle")
     assert {m.get_srcSystem() for m in conn.messages("HEARTBEAT")} == set(range(1, COUNT + 1))
 
 
