@@ -77,6 +77,9 @@ class MavlinkClient:
         self._thread = threading.Thread(target=self._read, name=f"reader {address}",
                                         daemon=True)
         self._thread.start()
+        self._beating = threading.Event()
+        self._beater: threading.Thread | None = None
+        self.last_gcs_heartbeat: float | None = None   # time.monotonic() it left at
 
     # --------------------------------------------------------------------------- reading
     def _read(self) -> None:
@@ -94,6 +97,7 @@ class MavlinkClient:
                 self._cond.notify_all()
 
     def close(self) -> None:
+        self.gcs_heartbeats(False)
         self._stop.set()
         self._thread.join(timeout=2.0)
         self.conn.close()
@@ -245,6 +249,25 @@ class MavlinkClient:
         """The vehicle's next HEARTBEAT (component 1) matching pred."""
         return self.expect("HEARTBEAT", lambda m: m.get_srcComponent() == 1
                            and (pred is None or pred(m)), timeout, since, what="HEARTBEAT")
+
+    def gcs_heartbeats(self, on: bool = True, period_s: float = 1.0) -> None:
+        """Send a ground station's HEARTBEAT (MAV_TYPE_GCS) every period_s from a thread of
+        its own until called with on=False (which returns once the last one has left)."""
+        if on and self._beater is None:
+            quit_ = self._beating = threading.Event()
+
+            def beat() -> None:
+                while not quit_.is_set():
+                    self.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+                    self.last_gcs_heartbeat = time.monotonic()
+                    quit_.wait(period_s)
+
+            self._beater = threading.Thread(target=beat, name="gcs heartbeat", daemon=True)
+            self._beater.start()
+        elif not on and self._beater is not None:
+            self._beating.set()
+            self._beater.join()
+            self._beater = None
 
 
 def custom_mode(main: int, sub: int = 0) -> int:

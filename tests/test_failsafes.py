@@ -8,37 +8,31 @@ breached, and the GCS link lost when the ground station stops its heartbeats.
 from __future__ import annotations
 
 import math
-import os
-import struct
 import time
 
 import numpy as np
 import pytest
+from pymavlink import mavutil
 
-os.environ["MAVLINK20"] = "1"
-from pymavlink import mavutil  # noqa: E402
-
-from live_vehicle import live_vehicle  # noqa: E402
-from sitl.api import Sim, Vehicle  # noqa: E402
-from sitl.autopilot import commands as cmd  # noqa: E402
-from sitl.autopilot import geofence as gf  # noqa: E402
-from sitl.autopilot.mission import MissionItem  # noqa: E402
-from sitl.autopilot.modes import FlightMode, Severity  # noqa: E402
-from sitl.autopilot.setpoint import SP_POS, SP_VEL, SetpointKind  # noqa: E402
-from sitl.physics.rotation import euler_to_quat  # noqa: E402
-from sitl.sensors.geo import ned_to_geodetic  # noqa: E402
+from conftest import HOLD, HOME, LAND, RTL, api_sim, armed, deg_e7
+from live_vehicle import live_vehicle
+from sitl.api import Sim, Vehicle
+from sitl.autopilot import commands as cmd
+from sitl.autopilot import geofence as gf
+from sitl.autopilot.mission import MissionItem
+from sitl.autopilot.modes import FlightMode, Severity
+from sitl.autopilot.setpoint import SP_POS, SP_VEL, SetpointKind
+from sitl.physics.rotation import euler_to_quat
+from sitl.sensors.geo import ned_to_geodetic
 
 M = mavutil.mavlink
-HOME = (47.397742, 8.545594, 488.0)     # PX4 SITL's home, the default origin
 STATUSTEXT_MAX = 50                      # characters a STATUSTEXT carries
 
 
 def _fly(alt_m: float = 10.0, **params: float) -> tuple[Sim, Vehicle]:
     """One vehicle hovering at alt_m in Hold, parameters set, events drained."""
-    sim = Sim(count=1)
+    sim = api_sim(params=params)
     v = sim.vehicle(0)
-    for name, value in params.items():
-        sim.simulation.params[0].set(name, value)
     assert v.command(cmd.Arm()).accepted and v.command(cmd.Takeoff(alt_m)).accepted
     sim.run_until(4.0 + alt_m / 1.5)
     assert v.mode is FlightMode.HOLD and abs(v.truth.pos_ned_m[2] + alt_m) < 0.2
@@ -287,14 +281,9 @@ def test_geofence_max_height_holds():
     assert 12.0 < -v.truth.pos_ned_m[2] < 14.0
 
 
-def _deg_e7(north_m: float, east_m: float) -> tuple[int, int]:
-    lat, lon, _ = ned_to_geodetic(north_m, east_m, 0.0, *HOME)
-    return int(round(lat * 1e7)), int(round(lon * 1e7))
-
-
 def _fence_item(seq: int, command: int, north_m: float, east_m: float,
                 param1: float) -> MissionItem:
-    x, y = _deg_e7(north_m, east_m)
+    x, y = deg_e7(north_m, east_m)
     return MissionItem(seq, 5, command, 0, 1, param1, 0.0, 0.0, 0.0, x, y, 0.0, 1)
 
 
@@ -327,8 +316,9 @@ def test_fence_geometry_inclusion_exclusion_and_bad_items():
 
 def test_uploaded_exclusion_polygon_breach_lands():
     sim, v = _fly(10.0, GF_ACTION=5)
-    ap = sim.simulation.autopilots[0]
-    ap.set_plan(1, _polygon(0, gf.FENCE_POLYGON_EXCLUSION,
+    # (the API has no mission transfer: the items go where the mission protocol puts them;
+    # test_fence_uploaded_over_the_mission_protocol_and_breached_returns does it over MAVLink)
+    sim.simulation.autopilots[0].set_plan(1, _polygon(0, gf.FENCE_POLYGON_EXCLUSION,
                             [(10.0, -10.0), (10.0, 10.0), (20.0, 10.0), (20.0, -10.0)]))
     assert _texts(v) == ["Geofence uploaded: 1 areas"]
     assert v.command(cmd.Reposition(north_m=30.0)).accepted
@@ -339,124 +329,80 @@ def test_uploaded_exclusion_polygon_breach_lands():
 
 
 # ----------------------------------------------------------------- end to end, pymavlink
-def _gcs(address: str):
-    c = mavutil.mavlink_connection(address, source_system=255, source_component=190)
-    assert c.wait_heartbeat(timeout=10) is not None
-    c.target_component = 1
-    return c
+def _takeoff(c) -> None:
+    assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+    mark = c.mark()
+    assert c.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan,
+                     math.nan).result == M.MAV_RESULT_ACCEPTED
+    c.expect_text("Takeoff complete", 15.0, mark)
 
 
-class _Pump:
-    """Reads a pymavlink GCS's messages; sends its 1 Hz HEARTBEAT (MAV_TYPE_GCS) while on."""
-
-    def __init__(self, c) -> None:
-        self.c = c
-        self.heartbeats = True
-        self._last_hb = 0.0
-        self.texts: list[str] = []
-
-    def wait(self, types, pred, timeout_s: float):
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if self.heartbeats and time.monotonic() - self._last_hb >= 1.0:
-                self.c.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-                self._last_hb = time.monotonic()
-            m = self.c.recv_match(blocking=True, timeout=0.1)
-            if m is None:
-                continue
-            if m.get_type() == "STATUSTEXT":
-                self.texts.append(m.text)
-            if m.get_type() in types and pred(m):
-                return m
-        return None
-
-    def text(self, start: str, timeout_s: float):
-        return self.wait(("STATUSTEXT",), lambda m: m.text.startswith(start), timeout_s)
-
-    def set_int(self, name: str, value: int) -> None:
-        as_float = struct.unpack("<f", struct.pack("<i", value))[0]   # INT32, bytewise
-        self.c.mav.param_set_send(1, 1, name.encode(), as_float, M.MAV_PARAM_TYPE_INT32)
-        assert self.wait(("PARAM_VALUE",), lambda m: m.param_id == name, 3) is not None
-
-    def set_float(self, name: str, value: float) -> None:
-        self.c.mav.param_set_send(1, 1, name.encode(), value, M.MAV_PARAM_TYPE_REAL32)
-        assert self.wait(("PARAM_VALUE",), lambda m: m.param_id == name, 3) is not None
-
-    def command(self, command: int, *params: float) -> int:
-        p = list(params) + [0.0] * (7 - len(params))
-        self.c.mav.command_long_send(1, 1, command, 0, *p)
-        ack = self.wait(("COMMAND_ACK",), lambda m: m.command == command, 3)
-        assert ack is not None
-        return ack.result
-
-    def mode(self, main: int, sub: int, timeout_s: float):
-        want = (main << 16) | (sub << 24)
-        return self.wait(("HEARTBEAT",), lambda m: m.get_srcComponent() == 1
-                         and m.custom_mode == want, timeout_s)
-
-
-HOLD_MODE, RTL_MODE, LAND_MODE = (4, 3), (4, 5), (4, 6)   # PX4 AUTO sub modes
-
-
-def _takeoff(pump: _Pump) -> None:
-    assert pump.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
-    assert pump.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan,
-                        math.nan) == M.MAV_RESULT_ACCEPTED
-    assert pump.text("Takeoff complete", 15) is not None
-
-
-def test_fence_uploaded_over_the_mission_protocol_and_breached_returns():
+def test_fence_uploaded_over_the_mission_protocol_and_breached_returns(mavlink):
     with live_vehicle(speed_factor=5.0) as v:
-        pump = _Pump(_gcs(v.pymavlink_address))
-        pump.set_int("GF_ACTION", 3)
-        pump.set_float("RTL_RETURN_ALT", 5.0)
-        lat, lon = _deg_e7(0.0, 0.0)
-        c = pump.c
+        c = mavlink(v.pymavlink_address)
+        c.gcs_heartbeats()
+        c.set_param("GF_ACTION", 3)
+        c.set_param("RTL_RETURN_ALT", 5.0)
+        lat, lon = deg_e7(0.0, 0.0)
+        mark = c.mark()
         c.mav.mission_count_send(1, 1, 1, M.MAV_MISSION_TYPE_FENCE)
-        req = pump.wait(("MISSION_REQUEST_INT", "MISSION_REQUEST"),
-                        lambda m: m.mission_type == M.MAV_MISSION_TYPE_FENCE, 3)
-        assert req is not None and req.seq == 0
+        req = c.expect(("MISSION_REQUEST_INT", "MISSION_REQUEST"),
+                       lambda m: m.mission_type == M.MAV_MISSION_TYPE_FENCE, 3.0, mark)
+        assert req.seq == 0
         c.mav.mission_item_int_send(1, 1, 0, M.MAV_FRAME_GLOBAL_INT,
                                     M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, 0, 1, 12.0, 0, 0, 0,
                                     lat, lon, 0.0, M.MAV_MISSION_TYPE_FENCE)
-        ack = pump.wait(("MISSION_ACK",), lambda m: m.mission_type == M.MAV_MISSION_TYPE_FENCE, 3)
-        assert ack is not None and ack.type == M.MAV_MISSION_ACCEPTED
-        assert pump.text("Geofence uploaded: 1 areas", 3) is not None
+        ack = c.expect("MISSION_ACK", lambda m: m.mission_type == M.MAV_MISSION_TYPE_FENCE, 3.0,
+                       mark)
+        assert ack.type == M.MAV_MISSION_ACCEPTED
+        c.expect_text("Geofence uploaded: 1 areas", 3.0, mark)
+        mark = c.mark()
         c.mav.mission_request_list_send(1, 1, M.MAV_MISSION_TYPE_FENCE)   # it is stored
-        count = pump.wait(("MISSION_COUNT",), lambda m: m.mission_type == 1, 3)
-        assert count is not None and count.count == 1
-        _takeoff(pump)
+        count = c.expect("MISSION_COUNT", lambda m: m.mission_type == 1, 3.0, mark)
+        assert count.count == 1
+        _takeoff(c)
         north_lat, north_lon, _ = ned_to_geodetic(40.0, 0.0, 0.0, *HOME)
-        assert pump.command(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, math.nan, north_lat, north_lon,
-                            math.nan) == M.MAV_RESULT_ACCEPTED
-        breach = pump.text("Geofence breached", 15)
-        assert breach is not None and breach.text == "Geofence breached: outside the fence"
+        mark = c.mark()
+        assert c.command(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, math.nan, north_lat, north_lon,
+                         math.nan).result == M.MAV_RESULT_ACCEPTED
+        breach = c.expect_text("Geofence breached", 15.0, mark)
+        assert breach.text == "Geofence breached: outside the fence"
         assert breach.severity == Severity.CRITICAL
-        assert pump.text("Failsafe: geofence, returning", 2) is not None
-        assert pump.mode(*RTL_MODE, 3) is not None
-        pos = pump.wait(("LOCAL_POSITION_NED",), lambda m: True, 2)
-        assert pos is not None and 12.0 < pos.x < 18.0           # caught at the circle
-        assert pump.text("Geofence: back inside", 15) is not None  # flying home
-        pump.c.close()
+        k = c.index_of(breach)
+        c.expect_text("Failsafe: geofence, returning", 2.0, k)
+        c.heartbeat(lambda m: m.custom_mode == RTL, 3.0, mark)
+        pos = c.expect("LOCAL_POSITION_NED", since=k)
+        assert 12.0 < pos.x < 18.0                               # caught at the circle
+        c.expect_text("Geofence: back inside", 15.0, k)          # flying home
 
 
-def test_gcs_heartbeats_stop_and_the_vehicle_lands_and_says_so():
+def test_gcs_heartbeats_stop_and_the_vehicle_lands_and_says_so(mavlink):
     # speed factor 10: the GCS's 1 Hz heartbeats are 10 s of sim time apart, more than
     # COM_DL_LOSS_T; the link must still count as alive while they keep coming
     with live_vehicle(speed_factor=10.0) as v:
-        pump = _Pump(_gcs(v.pymavlink_address))
-        pump.set_int("NAV_DLL_ACT", 3)
-        pump.set_float("COM_DL_LOSS_T", 5.0)
-        _takeoff(pump)
-        pump.wait((), lambda m: False, 3.0)           # 30 s of sim time with heartbeats
-        assert not any("ground station" in t or "Failsafe" in t for t in pump.texts)
-        assert pump.mode(*HOLD_MODE, 2) is not None
-        pump.heartbeats = False
-        stopped = time.monotonic()
-        lost = pump.text("Connection to ground station lost", 10)
-        assert lost is not None and time.monotonic() - stopped >= 4.5   # 5 s on its clock
-        assert pump.text("Failsafe: no GCS connection, landing", 2) is not None
-        assert pump.mode(*LAND_MODE, 3) is not None
-        pump.heartbeats = True
-        assert pump.text("GCS connection regained", 3) is not None
-        pump.c.close()
+        c = mavlink(v.pymavlink_address)
+        c.gcs_heartbeats()
+        c.set_param("NAV_DLL_ACT", 3)
+        c.set_param("COM_DL_LOSS_T", 5.0)
+        _takeoff(c)
+        mark = c.mark()
+        time.sleep(3.0)                                 # 30 s of sim time with heartbeats
+        assert not any("ground station" in t or "Failsafe" in t for t in c.texts(0))
+        assert {m.custom_mode for m in c.messages("HEARTBEAT", since=mark)} == {HOLD}
+        c.gcs_heartbeats(False)
+        last = c.last_gcs_heartbeat
+        stopped = c.mark()
+        lost = c.wait_rx("STATUSTEXT", lambda m: m.text == "Connection to ground station lost",
+                         10.0, stopped)
+        assert lost is not None, c.texts(stopped)
+        # COM_DL_LOSS_T = 5 s of silence on the link's wall clock (and on sim time, which at
+        # 10x is long past): not before 5 s after the last heartbeat left; the vehicle checks
+        # at 10 Hz of sim time (10 ms of wall time here), so 1 s more is a loaded machine's
+        # slack, not a second clock
+        assert 5.0 <= lost.t - last <= 6.0, lost.t - last
+        k = c.index_of(lost.msg)
+        c.expect_text("Failsafe: no GCS connection, landing", 2.0, k)
+        # (the mode's HEARTBEAT leaves in the same tick, just before the texts)
+        assert armed(c.heartbeat(lambda m: m.custom_mode == LAND, 3.0, stopped))
+        c.gcs_heartbeats()
+        c.expect_text("GCS connection regained", 3.0, k)
