@@ -10,24 +10,19 @@ final pymavlink request, never print a traceback, and report what it dropped in 
 
 from __future__ import annotations
 
-import pytest
-
 import csv
 import math
-import os
 import random
 import socket
-import sys
 import time
 from pathlib import Path
 
-os.environ["MAVLINK20"] = "1"
-from pymavlink import mavutil  # noqa: E402
+import pytest
+from pymavlink import mavutil
 
-from live_vehicle import live_vehicle  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from mavlink_fuzz import Framer, fuzz_frames, hostile_command, hostile_setpoint  # noqa: E402
+from conftest import HOLD, OFFBOARD, armed
+from live_vehicle import live_vehicle
+from mavlink_fuzz import Framer, fuzz_frames, hostile_command, hostile_setpoint
 
 # CPU-heavy or timing-sensitive: one xdist worker runs this group in turn (make test uses
 # --dist loadgroup), so a 20x clock is never starved by a 12-vehicle world next door
@@ -42,81 +37,66 @@ HOLD_TOL_M = 0.5
 
 
 class Link:
-    """A pymavlink client on the vehicle's API link, collecting its counter reports."""
+    """A client on the vehicle's API link (the shared reader) and its counter reports."""
 
-    def __init__(self, port: int) -> None:
-        self.c = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255,
-                                            source_component=190)
-        assert self.c.wait_heartbeat(timeout=10) is not None
-        self.c.target_system, self.c.target_component = 1, 1
-        self.counters: dict[str, int] = {}
-        self.texts: list[str] = []
-        self._chunks: dict[int, list[str]] = {}
-        self.last_pos = None
+    def __init__(self, mavlink, port: int) -> None:
+        self.c = mavlink(f"udpin:127.0.0.1:{port}")
 
-    def pump(self, seconds: float, until=None):
-        """Read for up to seconds (or until until(msg) is true); returns the matching msg."""
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            m = self.c.recv_match(blocking=True, timeout=0.05)
-            if m is None:
+    @property
+    def texts(self) -> list[str]:
+        """Every STATUSTEXT, MAVLink 2 chunks (id, chunk_seq) joined."""
+        out, chunks = [], {}
+        for m in self.c.messages("STATUSTEXT"):
+            if m.id == 0:
+                out.append(m.text)
                 continue
-            kind = m.get_type()
-            if kind == "STATUSTEXT":
-                self._text(m)
-            elif kind == "LOCAL_POSITION_NED":
-                self.last_pos = m
-            if until is not None and until(m):
-                return m
-        return None
+            chunks.setdefault(m.id, []).append(m.text)
+            if len(m.text) < 50:
+                out.append("".join(chunks.pop(m.id)))
+        return out
 
-    def _text(self, m) -> None:
-        if m.id == 0:
-            self._report(m.text)
-            return
-        parts = self._chunks.setdefault(m.id, [])
-        parts.append(m.text)
-        if len(m.text) < 50:
-            self._report("".join(parts))
-            del self._chunks[m.id]
+    @property
+    def counters(self) -> dict[str, int]:
+        """The latest "Link api: ..." report."""
+        reports = [t for t in self.texts if t.startswith("Link api:")]
+        if not reports:
+            return {}
+        words = reports[-1].split(":", 1)[1].split()
+        return {k: int(v) for k, v in zip(words[::2], words[1::2])}
 
-    def _report(self, text: str) -> None:
-        self.texts.append(text)
-        if text.startswith("Link api:"):
-            words = text.split(":", 1)[1].split()
-            self.counters = {k: int(v) for k, v in zip(words[::2], words[1::2])}
+    @property
+    def last_pos(self):
+        got = self.c.messages("LOCAL_POSITION_NED")
+        return got[-1] if got else None
 
     def command(self, command: int, *p: float) -> int:
-        p = list(p) + [0.0] * (7 - len(p))
-        self.c.mav.command_long_send(1, 1, command, 0, *p)
-        ack = self.pump(5.0, lambda m: m.get_type() == "COMMAND_ACK" and m.command == command)
-        assert ack is not None, f"no COMMAND_ACK for {command}"
-        return ack.result
+        return self.c.command(command, *p).result
 
     def take_off_to_hold(self) -> tuple[float, float, float]:
         assert self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+        mark = self.c.mark()
         assert self.command(M.MAV_CMD_NAV_TAKEOFF, *[NAN] * 7) == M.MAV_RESULT_ACCEPTED
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
-            self.pump(0.2)
-            p = self.last_pos
-            if (p is not None and self.c.flightmode == "LOITER" and abs(p.z + 2.5) < 0.1
-                    and math.hypot(p.vx, p.vy, p.vz) < 0.05):
-                return p.x, p.y, p.z
-        raise AssertionError("no hold after takeoff")
+
+        def holding():
+            p, hb = self.last_pos, self.c.messages("HEARTBEAT", since=mark)
+            return (p is not None and hb and hb[-1].custom_mode == HOLD and abs(p.z + 2.5) < 0.1
+                    and math.hypot(p.vx, p.vy, p.vz) < 0.05 and p)
+
+        p = self.c.until(holding, 30.0, "a hold after takeoff")
+        return p.x, p.y, p.z
 
     def final_request(self) -> None:
         """The vehicle still answers: a parameter read and a message request."""
-        self.c.mav.param_request_read_send(1, 1, b"MPC_XY_VEL_MAX", -1)
-        pv = self.pump(5.0, lambda m: m.get_type() == "PARAM_VALUE")
-        assert pv is not None and pv.param_id == "MPC_XY_VEL_MAX"
+        assert self.c.get_param("MPC_XY_VEL_MAX") > 0
         assert self.command(M.MAV_CMD_REQUEST_MESSAGE,
                             M.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == M.MAV_RESULT_ACCEPTED
-        assert self.c.flightmode == "LOITER" and self.c.motors_armed()
+        hb = self.c.heartbeat(since=self.c.mark())
+        assert hb.custom_mode == HOLD and armed(hb)
 
 
-def _throw(port: int, frames: list[bytes], rate_frames_s: float, link: Link) -> float:
-    """Send frames to 127.0.0.1:port in datagrams, paced; keeps reading the client."""
+def _throw(port: int, frames: list[bytes], rate_frames_s: float) -> float:
+    """Send frames to 127.0.0.1:port in datagrams, paced (the client's reader keeps reading
+    its telemetry meanwhile)."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     start = time.monotonic()
     sent = 0
@@ -125,7 +105,7 @@ def _throw(port: int, frames: list[bytes], rate_frames_s: float, link: Link) -> 
         sent += FRAMES_PER_DATAGRAM
         ahead = sent / rate_frames_s - (time.monotonic() - start)
         if ahead > 0.02:
-            link.pump(ahead)   # the client keeps draining its own telemetry meanwhile
+            time.sleep(ahead)
     sock.close()
     return time.monotonic() - start
 
@@ -148,20 +128,19 @@ def _max_truth_deviation(path: Path, t0_ms: int, t1_ms: int) -> float:
     return worst
 
 
-def _flight_under_fire(tmp_path: Path, frames: list[bytes], label: str,
+def _flight_under_fire(tmp_path: Path, mavlink, frames: list[bytes], label: str,
                        rate_frames_s: float = SEND_RATE_FRAMES_S) -> dict[str, int]:
     truth = tmp_path / "truth.csv"
     with live_vehicle("--truth-log", str(truth), "--truth-rate", "50",
                       speed_factor=2.0) as v:
-        link = Link(v.api_port)
+        link = Link(mavlink, v.api_port)
         link.take_off_to_hold()
         t0_ms = link.last_pos.time_boot_ms
-        wall = _throw(v.api_local, frames, rate_frames_s, link)
-        # all processed: the counter report stops changing
-        link.pump(4.5)
+        wall = _throw(v.api_local, frames, rate_frames_s)
+        time.sleep(4.5)                      # all processed: the counter report stops changing
         link.final_request()
-        st = link.pump(3.0, lambda m: m.get_type() == "SYS_STATUS")
-        link.pump(2.5)   # the last counter report
+        st = link.c.expect("SYS_STATUS", since=link.c.mark())
+        time.sleep(2.5)                      # the last counter report
         t1_ms = link.last_pos.time_boot_ms
         deviation = _max_truth_deviation(truth, t0_ms, t1_ms)
         print(f"\n{label}: {len(frames)} frames in {wall:.1f} s; vehicle counters "
@@ -170,15 +149,16 @@ def _flight_under_fire(tmp_path: Path, frames: list[bytes], label: str,
               f"hold deviation {deviation:.3f} m")
         assert deviation < HOLD_TOL_M
         assert v.proc.poll() is None
+        counters = link.counters
     err = v.proc.stderr.read()
     assert "Traceback" not in err, err
-    assert "err" not in link.counters, link.counters   # no handler raised
-    return {**link.counters, "errors_comm": st.errors_comm, "refused": st.errors_count1}
+    assert "err" not in counters, counters   # no handler raised
+    return {**counters, "errors_comm": st.errors_comm, "refused": st.errors_count1}
 
 
-def test_100k_fuzzed_frames_in_flight(tmp_path):
+def test_100k_fuzzed_frames_in_flight(tmp_path, mavlink):
     frames = list(fuzz_frames(seed=8, n=FRAMES))
-    counts = _flight_under_fire(tmp_path, frames, "fuzzed frames")
+    counts = _flight_under_fire(tmp_path, mavlink, frames, "fuzzed frames")
     # the kernel may drop datagrams on a loaded machine (UDP); what arrives is all accounted
     arrived = counts["rx"] + counts["bad"]
     assert arrived > 0.3 * FRAMES, counts
@@ -188,43 +168,43 @@ def test_100k_fuzzed_frames_in_flight(tmp_path):
     assert counts["ign"] > 0.01 * arrived               # wrong targets / sysid 0
 
 
-def test_hostile_values_in_every_command_and_setpoint_field(tmp_path):
+def test_hostile_values_in_every_command_and_setpoint_field(tmp_path, mavlink):
     rng = random.Random(11)
     framer = Framer()
     frames = [framer.pack(hostile_command(rng) if k % 2 else hostile_setpoint(rng))
               for k in range(20_000)]
     # each of these is acted on (ACK, text): slower than parsing, so a gentler rate
-    counts = _flight_under_fire(tmp_path, frames, "hostile values", rate_frames_s=8_000)
+    counts = _flight_under_fire(tmp_path, mavlink, frames, "hostile values",
+                                rate_frames_s=8_000)
     assert counts["ref"] > 5_000 and counts["refused"] > 5_000   # refused with ACK / text
     assert counts["clamp"] > 100                                 # usable ones clamped
 
 
-def test_setpoints_are_clamped_to_the_vehicle_limits(tmp_path):
+def test_setpoints_are_clamped_to_the_vehicle_limits(tmp_path, mavlink):
     """Offboard at 1e30 m/s north flies at MPC_XY_VEL_MAX, says so once, and stays finite."""
     with live_vehicle(speed_factor=2.0) as v:
-        link = Link(v.api_port)
+        link = Link(mavlink, v.api_port)
+        c = link.c
         link.take_off_to_hold()
-        link.c.mav.param_set_send(1, 1, b"MPC_XY_VEL_MAX", 4.0, M.MAV_PARAM_TYPE_REAL32)
-        assert link.pump(3.0, lambda m: m.get_type() == "PARAM_VALUE"
-                         and m.param_id == "MPC_XY_VEL_MAX").param_value == 4.0
+        assert c.set_param("MPC_XY_VEL_MAX", 4.0).param_value == 4.0
         mask = 0b110111000111   # velocity only
-        speeds = []
         end = time.monotonic() + 3.0
+        start = c.mark()
         switched = False
         while time.monotonic() < end:
-            link.c.mav.set_position_target_local_ned_send(
+            c.mav.set_position_target_local_ned_send(
                 0, 1, 1, M.MAV_FRAME_LOCAL_NED, mask, 0, 0, 0, 1e30, 0, -1e30, 0, 0, 0, 0, 0)
-            link.pump(0.05)
+            time.sleep(0.05)
             if not switched:
                 switched = True
-                link.c.mav.command_long_send(1, 1, M.MAV_CMD_DO_SET_MODE, 0,
-                                             M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0, 0, 0,
-                                             0, 0)
-            p = link.last_pos
-            if p is not None:
-                assert all(math.isfinite(x) for x in (p.x, p.y, p.z, p.vx, p.vy, p.vz))
-                speeds.append((math.hypot(p.vx, p.vy), p.vz))
-        assert link.c.flightmode == "OFFBOARD"
+                c.mav.command_long_send(1, 1, M.MAV_CMD_DO_SET_MODE, 0,
+                                        M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0, 0, 0, 0,
+                                        0)
+        pos = c.messages("LOCAL_POSITION_NED", since=start)
+        assert pos and all(math.isfinite(x) for p in pos
+                           for x in (p.x, p.y, p.z, p.vx, p.vy, p.vz))
+        speeds = [(math.hypot(p.vx, p.vy), p.vz) for p in pos]
+        assert c.heartbeat(since=c.mark()).custom_mode == OFFBOARD
         assert max(s for s, _ in speeds) > 3.0              # it does fly the clamped setpoint
         assert max(s for s, _ in speeds) < 4.0 * 1.15       # ... at MPC_XY_VEL_MAX
         assert min(vz for _, vz in speeds) > -3.0 * 1.15    # climbs at <= MPC_Z_VEL_MAX_UP

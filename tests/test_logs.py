@@ -12,11 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pymavlink import mavutil
 
-os.environ["MAVLINK20"] = "1"
-from pymavlink import mavutil  # noqa: E402
-
-from live_vehicle import live_vehicle  # noqa: E402
+from live_vehicle import live_vehicle
 
 M = mavutil.mavlink
 CLIENT_SYSID = 255
@@ -73,21 +71,18 @@ def _check_tlog(path: Path) -> tuple[list, list, list]:
     return msgs, out, inn
 
 
-def _connect(v):
-    c = mavutil.mavlink_connection(v.pymavlink_address, source_system=CLIENT_SYSID,
-                                   source_component=190)
-    hb = c.wait_heartbeat(timeout=10)
-    assert hb is not None
+def _connect(mavlink, v):
+    """A ground station that speaks (1 Hz GCS heartbeats): the vehicle tells its clients about
+    log failures once one has spoken."""
+    c = mavlink(v.pymavlink_address, source_system=CLIENT_SYSID)
+    c.gcs_heartbeats()
     return c
 
 
 def _request_version(c) -> None:
     """A command whose COMMAND_LONG (in) and COMMAND_ACK (out) must both be in the tlog."""
-    c.mav.command_long_send(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0,
-                            M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
-    ack = c.recv_match(type="COMMAND_ACK", blocking=True, timeout=5,
-                       condition=f"COMMAND_ACK.command=={M.MAV_CMD_REQUEST_MESSAGE}")
-    assert ack is not None and ack.result == M.MAV_RESULT_ACCEPTED
+    ack = c.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+    assert ack.result == M.MAV_RESULT_ACCEPTED
 
 
 def _stop(v, sig: int) -> tuple[int, str]:
@@ -96,40 +91,12 @@ def _stop(v, sig: int) -> tuple[int, str]:
     return rc, v.proc.stderr.read()
 
 
-def _statustext(c, words: str, seconds: float) -> str | None:
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        c.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-        m = c.recv_match(type="STATUSTEXT", blocking=True, timeout=0.3)
-        if m is not None and words in m.text:
-            return m.text
-    return None
-
-
-def _statustexts(c, starts: tuple[str, ...], seconds: float) -> list[str]:
-    """The first STATUSTEXT beginning with each of starts, in whatever order they come (one
-    reader for all: recv_match drops what it does not match)."""
-    found: dict[str, str] = {}
-    end = time.monotonic() + seconds
-    while time.monotonic() < end and len(found) < len(starts):
-        c.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-        m = c.recv_match(type="STATUSTEXT", blocking=True, timeout=0.3)
-        for start in starts:
-            if m is not None and m.text.startswith(start) and start not in found:
-                found[start] = m.text
-    return list(found.values())
-
-
 def _still_flying(c) -> None:
     """The vehicle answers a command and keeps streaming."""
     _request_version(c)
-    t0 = time.monotonic()
-    seen = set()
-    while time.monotonic() - t0 < 3.0 and len(seen) < 5:
-        m = c.recv_match(type="ATTITUDE", blocking=True, timeout=1.0)
-        if m is not None:
-            seen.add(m.time_boot_ms)
-    assert len(seen) >= 5, "ATTITUDE stopped streaming"
+    mark = c.mark()
+    c.until(lambda: len({m.time_boot_ms for m in c.messages("ATTITUDE", since=mark)}) >= 5,
+            3.0, "ATTITUDE still streaming")
 
 
 def _truth_rows(path: Path, may_be_empty: bool = False) -> np.ndarray:
@@ -148,11 +115,11 @@ def _truth_rows(path: Path, may_be_empty: bool = False) -> np.ndarray:
 
 # -------------------------------------------------------------------------------- clean stops
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
-def test_clean_stop_leaves_a_whole_tlog_with_both_directions(tmp_path, sig):
+def test_clean_stop_leaves_a_whole_tlog_with_both_directions(tmp_path, sig, mavlink):
     truth = tmp_path / "truth.csv"
     with live_vehicle("--truth-log", str(truth), "--truth-rate", "50",
                       log_dir=tmp_path / "logs") as v:
-        c = _connect(v)
+        c = _connect(mavlink, v)
         _request_version(c)
         time.sleep(0.5)
         rc, err = _stop(v, sig)
@@ -172,18 +139,14 @@ def test_clean_stop_leaves_a_whole_tlog_with_both_directions(tmp_path, sig):
 
 
 # ------------------------------------------------------------------------------------ SIGKILL
-def test_sigkill_loses_at_most_the_last_second(tmp_path):
+def test_sigkill_loses_at_most_the_last_second(tmp_path, mavlink):
     truth = tmp_path / "truth.csv"
     with live_vehicle("--truth-log", str(truth), log_dir=tmp_path / "logs") as v:
-        c = _connect(v)
+        c = _connect(mavlink, v)
         _request_version(c)
-        got: list[tuple[float, int]] = []   # (wall time received, ATTITUDE time_boot_ms)
-        t_end = time.monotonic() + 3.0
-        while time.monotonic() < t_end:
-            m = c.recv_match(type="ATTITUDE", blocking=True, timeout=0.5)
-            if m is not None:
-                got.append((time.monotonic(), m.time_boot_ms))
+        time.sleep(3.0)
         killed_at = time.monotonic()
+        got = [(rx.t, rx.msg.time_boot_ms) for rx in c.rx("ATTITUDE")]   # (arrival, stamp)
         v.proc.kill()
         v.proc.wait(timeout=10)
     msgs, out, inn = _check_tlog(v.tlog)
@@ -204,27 +167,30 @@ def _one_warning(err: str, words: str) -> None:
     assert "Traceback" not in err
 
 
-def test_log_dir_that_is_a_file_is_reported_once_and_the_flight_goes_on(tmp_path):
+def test_log_dir_that_is_a_file_is_reported_once_and_the_flight_goes_on(tmp_path, mavlink):
     not_a_dir = tmp_path / "logs"
     not_a_dir.write_text("a file where the log directory should be\n")
     with live_vehicle(log_dir=not_a_dir) as v:
-        c = _connect(v)
-        text = _statustext(c, "Telemetry log stopped", 5.0)
-        assert text is not None and "Not a directory" in text
+        c = _connect(mavlink, v)
+        text = c.expect_text("Telemetry log stopped", 5.0, since=0)
+        assert "Not a directory" in text.text
         _still_flying(c)
-        assert _statustext(c, "Telemetry log stopped", 1.5) is None   # once
+        time.sleep(1.5)
+        assert sum(t.startswith("Telemetry log stopped") for t in c.texts(0)) == 1   # once
         rc, err = _stop(v, signal.SIGTERM)
     assert rc == 0
     _one_warning(err, "Not a directory")
 
 
-def test_full_disk_is_reported_once_and_the_flight_goes_on(tmp_path):
+def test_full_disk_is_reported_once_and_the_flight_goes_on(tmp_path, mavlink):
     logs = tmp_path / "logs"
     logs.mkdir()
     (logs / "vehicle1.tlog").symlink_to("/dev/full")   # every write: ENOSPC
     with live_vehicle("--truth-log", "/dev/full", log_dir=logs) as v:
-        c = _connect(v)
-        texts = _statustexts(c, ("Telemetry log stopped", "Truth log stopped"), 10.0)
+        c = _connect(mavlink, v)
+        c.until(lambda: {t.split(":")[0] for t in c.texts(0)} >= {
+            "Telemetry log stopped", "Truth log stopped"}, 10.0, "both log failures")
+        texts = [t for t in c.texts(0) if "log stopped" in t]
         assert len(texts) == 2 and all("No space left" in t for t in texts), texts
         _still_flying(c)
         rc, err = _stop(v, signal.SIGTERM)
@@ -234,7 +200,7 @@ def test_full_disk_is_reported_once_and_the_flight_goes_on(tmp_path):
     assert "Traceback" not in err
 
 
-def test_disk_filling_up_mid_flight_keeps_whole_records(tmp_path):
+def test_disk_filling_up_mid_flight_keeps_whole_records(tmp_path, mavlink):
     """A 64 KiB tmpfs fills within seconds: the short write is cut back to whole records."""
     mnt = tmp_path / "small"
     mnt.mkdir()
@@ -247,8 +213,8 @@ def test_disk_filling_up_mid_flight_keeps_whole_records(tmp_path):
     try:
         with live_vehicle("--truth-log", str(mnt / "truth.csv"), "--truth-rate", "100",
                           log_dir=mnt / "logs", speed_factor=8.0) as v:
-            c = _connect(v)
-            assert _statustext(c, "log stopped: No space left", 20.0) is not None
+            c = _connect(mavlink, v)
+            c.expect("STATUSTEXT", lambda m: "log stopped: No space left" in m.text, 20.0, 0)
             _still_flying(c)
             rc, err = _stop(v, signal.SIGTERM)
         assert rc == 0 and "Traceback" not in err

@@ -2,21 +2,16 @@
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 
+import mavsdk_mission
 import numpy as np
+from pymavlink import mavutil
 
-os.environ["MAVLINK20"] = "1"
-from pymavlink import mavutil  # noqa: E402
-
-from live_vehicle import ROOT, live_vehicle  # noqa: E402
-from sitl.output.flightlog import load_flight  # noqa: E402
-from sitl.output.plot import plot_flight  # noqa: E402
-
-sys.path.insert(0, str(ROOT / "gcs_scripts"))
-import mavsdk_mission  # noqa: E402
+from live_vehicle import live_vehicle
+from sitl.output.flightlog import load_flight
+from sitl.output.plot import plot_flight
 
 
 def test_plot_of_a_mission_tlog_matches_the_logged_track(tmp_path):

@@ -5,14 +5,11 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import common as M  # noqa: E402
+from pymavlink.dialects.v20 import common as M
 
-from live_vehicle import live_vehicle, statustexts  # noqa: E402
-from zenoh_helpers import Watcher, free_tcp_port  # noqa: E402
+from live_vehicle import live_vehicle
+from zenoh_helpers import Watcher, free_tcp_port
 
 NAN = math.nan
 PERIOD_US = 20_000     # 50 Hz
@@ -50,9 +47,7 @@ def test_state_at_50hz_without_gaps_equals_the_truth_log(tmp_path):
         assert s.rotor_speeds_radps == tuple(float(r[f"rotor{k}_radps"]) for k in range(1, 5))
 
 
-
-
-def test_zenoh_commands_fly_and_refusals_match_mavlink():
+def test_zenoh_commands_fly_and_refusals_match_mavlink(mavlink):
     port = free_tcp_port()
     ep = f"tcp/127.0.0.1:{port}"
     with live_vehicle("--zenoh", ep, "--world", "cmdtest", speed_factor=4.0) as v:
@@ -64,12 +59,11 @@ def test_zenoh_commands_fly_and_refusals_match_mavlink():
             assert w.get_json("sitl/cmdtest/vehicle/1/params?name=MIS_TAKEOFF_ALT") == \
                 [{"MIS_TAKEOFF_ALT": 2.5}]
             # the same refusal over MAVLink (STATUSTEXT) and over Zenoh (ack reason)
-            c = mavutil.mavlink_connection(v.pymavlink_address, source_system=255)
-            c.wait_heartbeat(timeout=10)
-            c.mav.command_long_send(1, 1, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, NAN, NAN, NAN,
-                                    NAN)
-            texts = [t for t in statustexts(c, 1.5) if "denied" in t]
-            c.close()
+            c = mavlink(v.pymavlink_address)
+            mark = c.mark()
+            c.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, NAN)
+            c.expect("STATUSTEXT", lambda m: "denied" in m.text, 3.0, mark)
+            texts = [t for t in c.texts(mark) if "denied" in t]
             ack = w.command(1, {"cmd": "takeoff", "altitude": 5})
             assert not ack["accepted"] and ack["result"] == "temporarily rejected"
             assert texts and ack["reason"] == texts[0] == "Takeoff denied: not armed"
