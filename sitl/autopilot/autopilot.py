@@ -70,6 +70,7 @@ class Autopilot:
         self.model = model
         self.ground_d_m = ground_d_m          # NED down of the ground plane under the vehicle
         self.home_ned_m = np.array(home_ned_m, dtype=float)
+        self._home_manual = False   # set by hand to a position: arming keeps it (PX4)
         self.armed = False
         self.mode = FlightMode.HOLD
         self.land_detector = LandDetector(landed=True)
@@ -176,7 +177,7 @@ class Autopilot:
         self.armed = True
         self._armed_at_s = self._t_s
         self._has_flown = False
-        if self._est is not None:  # PX4 sets home where the vehicle arms
+        if self._est is not None and not self._home_manual:  # PX4 sets home where it arms
             self.home_ned_m = np.array([self._est[POS][0], self._est[POS][1], self.ground_d_m])
         self._notice("Armed")
         if self.mode is FlightMode.TAKEOFF:  # armed in Takeoff mode: go
@@ -475,6 +476,7 @@ class Autopilot:
         if not np.all(np.isfinite(home)):
             return self._refuse(Refusal.DENIED, "Set home denied: position not finite")
         self.home_ned_m = home
+        self._home_manual = home_ned_m is not None
         self._notice("Home position set")
         return CommandResult.ok()
 
