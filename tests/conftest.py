@@ -15,8 +15,10 @@ message before it that has one (the vehicle stamps its streams with sim time).
 from __future__ import annotations
 
 import importlib
+import itertools
 import math
 import os
+import select
 import struct
 import sys
 import tempfile
@@ -83,17 +85,37 @@ class MavlinkClient:
 
     # --------------------------------------------------------------------------- reading
     def _read(self) -> None:
+        # whole datagrams (or TCP chunks) through the connection's own parser: ~15x faster
+        # than recv_match, so the log keeps up with a fast clock's telemetry
+        conn = self.conn
+        udp = isinstance(conn, mavutil.mavudp)
         while not self._stop.is_set():
             try:
-                m = self.conn.recv_match(blocking=True, timeout=0.05)
-            except OSError:
+                ready, _, _ = select.select([conn.port], [], [], 0.05)
+                if not ready:
+                    continue
+                data = conn.recv(65535)   # (its bookkeeping: whom a udpin connection answers)
+            except (BlockingIOError, InterruptedError):
+                continue
+            except (OSError, ValueError):
                 if self._stop.is_set():
                     return
                 raise
-            if m is None or m.get_type() == "BAD_DATA":
+            if not data:
+                if udp:
+                    continue
+                return                                 # TCP peer closed
+            try:
+                msgs = self.mav.parse_buffer(data) or []
+            except mavutil.mavlink.MAVError:
                 continue
+            now = time.monotonic()
             with self._cond:
-                self.log.append(Rx(time.monotonic(), m))
+                for m in msgs:
+                    if m.get_type() == "BAD_DATA":
+                        continue
+                    conn.post_message(m)              # its bookkeeping: flight mode, ...
+                    self.log.append(Rx(now, m))
                 self._cond.notify_all()
 
     def close(self) -> None:
@@ -184,10 +206,18 @@ class MavlinkClient:
                            what=f"STATUSTEXT {start!r}")
 
     def latest(self, types: str | Iterable[str], timeout: float = 5.0) -> Any:
-        """The newest message of types that has arrived (waiting for a first one)."""
-        since = self.mark()
-        self.expect(types, timeout=timeout, since=since)
-        return self.messages(types, since=since)[-1]
+        """The next message of types to arrive from now on (waits for it; the mark stays)."""
+        since = len(self.log)
+        return self.expect(types, timeout=timeout, since=since)
+
+    def newest(self, types: str | Iterable[str]) -> Any | None:
+        """The newest message of types received so far (None if none), without waiting."""
+        wanted = _types(types)
+        with self._cond:
+            for rx in reversed(self.log):
+                if rx.msg.get_type() in wanted:
+                    return rx.msg
+        return None
 
     def index_of(self, msg: Any) -> int:
         with self._cond:
@@ -258,8 +288,8 @@ class MavlinkClient:
 
             def beat() -> None:
                 while not quit_.is_set():
+                    self.last_gcs_heartbeat = time.monotonic()   # (stamped before it leaves)
                     self.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-                    self.last_gcs_heartbeat = time.monotonic()
                     quit_.wait(period_s)
 
             self._beater = threading.Thread(target=beat, name="gcs heartbeat", daemon=True)
@@ -298,6 +328,36 @@ def connect(address: str, timeout: float = 10.0, **kw: Any) -> MavlinkClient:
         raise
     c.target = (hb.get_srcSystem(), 1)
     return c
+
+
+_reset_count = itertools.count(1)
+FORCE = 21196.0   # param2 of ARM_DISARM: forced
+
+
+def reset_vehicle(c: MavlinkClient) -> None:
+    """Put a live vehicle back in its start state: forced disarm, parameters to their
+    defaults (PREFLIGHT_STORAGE 2), reboot; each ACCEPTED.  The reserved param 7 differs every
+    time: the vehicle answers a byte-identical command within 3 s as a retry, unacted."""
+    for command, params in ((M.MAV_CMD_COMPONENT_ARM_DISARM, (0, FORCE)),
+                            (M.MAV_CMD_PREFLIGHT_STORAGE, (2,)),
+                            (M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, (1,))):
+        p = list(params) + [0.0] * (6 - len(params)) + [float(next(_reset_count))]
+        assert c.command(command, *p).result == M.MAV_RESULT_ACCEPTED, command
+    pos = c.expect("LOCAL_POSITION_NED", since=c.mark())
+    assert max(abs(pos.x), abs(pos.y), abs(pos.z)) < 0.01, "not back at its start"
+
+
+# the GCS link's 50 Hz streams a test may not need (SET_MESSAGE_INTERVAL -1 stops one; the
+# link keeps its rates across a reboot)
+BUSY_STREAMS = (M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, M.MAVLINK_MSG_ID_ATTITUDE_TARGET,
+                M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW)
+
+
+def quiet(c: MavlinkClient, streams: Iterable[int] = BUSY_STREAMS) -> None:
+    """Stop streams the test does not read: less for a loaded machine to carry."""
+    for msg_id in streams:
+        assert c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, -1).result == \
+            M.MAV_RESULT_ACCEPTED
 
 
 @pytest.fixture
