@@ -88,16 +88,17 @@ def test_offboard_needs_a_live_stream_and_loss_triggers_the_failsafe(mavlink):
     with live_vehicle(speed_factor=2.0) as v:
         c = mavlink(v.pymavlink_address)
         assert c.set_param("COM_OBL_RC_ACT", 4).param_value != 0          # 4 = Land
+        c.set_param("COM_OF_LOSS_T", 2.0)   # (PX4's 1 s: a loaded machine may stall a second)
         ack = c.command(M.MAV_CMD_DO_SET_MODE, 1, 6)
         assert ack.result == M.MAV_RESULT_TEMPORARILY_REJECTED            # no stream yet
         assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
         start = time.monotonic()
         accepted = None
         while time.monotonic() - start < 6.0:
+            last_sent = time.monotonic()          # (before it leaves: the vehicle sees it later)
             c.mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_LOCAL_NED,
                                                      POSITION_YAW, 0, 0, -5.0, 0, 0, 0, 0, 0,
                                                      0, 0.0, 0)
-            last_sent = time.monotonic()
             if accepted is None and last_sent - start > 0.5:
                 accepted = c.command(M.MAV_CMD_DO_SET_MODE, 1, 6).result
                 assert accepted == M.MAV_RESULT_ACCEPTED
@@ -111,12 +112,12 @@ def test_offboard_needs_a_live_stream_and_loss_triggers_the_failsafe(mavlink):
         rx = c.wait_rx("STATUSTEXT", lambda m: m.text.startswith("Failsafe"), 10.0, stopped)
         assert rx is not None, c.texts(stopped)
         assert rx.msg.text == "Failsafe: offboard signal lost, landing"
-        # COM_OF_LOSS_T = 1 s on the client's clock (wall time, whatever the speed factor):
-        # never before 1 s after the last setpoint left (its receipt is later still), and
+        # COM_OF_LOSS_T = 2 s on the client's clock (wall time, whatever the speed factor):
+        # never before 2 s after the last setpoint left (its receipt is later still), and
         # soon after: the vehicle judges the stream every control period (2 ms of wall time
-        # at 2x); 2 s leaves room for a loaded machine, not for a watch on another clock
-        # (sim time at 2x would fire at 0.5 s)
-        assert 1.0 <= rx.t - last_sent <= 2.0, rx.t - last_sent
+        # at 2x); 1 s more leaves room for a loaded machine, not for a watch on another clock
+        # (sim time at 2x would fire at 1 s)
+        assert 2.0 <= rx.t - last_sent <= 3.0, rx.t - last_sent
         hb = c.heartbeat(lambda m: m.custom_mode == LAND, 5.0, c.index_of(rx.msg))
         assert armed(hb)                                                  # AUTO.LAND
 
