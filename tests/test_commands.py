@@ -9,14 +9,13 @@ defaults, reboot).  Times are sim times (time_boot_ms) wherever the behaviour ru
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
 import pytest
 from pymavlink import mavutil
 
-from conftest import HOLD, MISSION, Item, armed, deg_e7, upload
+from conftest import HOLD, MISSION, Item, armed, deg_e7, reset_vehicle, upload
 from flight_helpers import fly, make_sim, take_off
 from live_vehicle import live_vehicle
 from sitl.autopilot import commands as cmd
@@ -24,7 +23,6 @@ from sitl.autopilot.modes import FlightMode, LandedState
 
 M = mavutil.mavlink
 NAN = math.nan
-FORCE = 21196.0
 
 
 # ------------------------------------------------------------------------ effects, on the API
@@ -138,9 +136,6 @@ def test_reboot_restarts_the_vehicle_and_keeps_its_parameters():
 
 
 # ---------------------------------------------------------------------- MAVLink, one vehicle
-_unique = itertools.count(1)
-
-
 @pytest.fixture(scope="module")
 def vehicle():
     with live_vehicle(speed_factor=8.0) as v:
@@ -151,14 +146,7 @@ def vehicle():
 def gcs(vehicle, mavlink):
     """A ground station on the vehicle, put back in its start state first."""
     c = mavlink(vehicle.pymavlink_address)
-    # param 7 (reserved) differs every time: a byte-identical command within 3 s is a retry
-    for command, params in ((M.MAV_CMD_COMPONENT_ARM_DISARM, (0, FORCE)),
-                            (M.MAV_CMD_PREFLIGHT_STORAGE, (2,)),
-                            (M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, (1,))):
-        p = list(params) + [0.0] * (6 - len(params)) + [float(next(_unique))]
-        assert c.command(command, *p).result == M.MAV_RESULT_ACCEPTED
-    pos = c.expect("LOCAL_POSITION_NED", since=c.mark())
-    assert max(abs(pos.x), abs(pos.y), abs(pos.z)) < 0.01
+    reset_vehicle(c)
     return c
 
 
