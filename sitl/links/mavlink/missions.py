@@ -70,6 +70,7 @@ class MissionService:
         self.send = send
         self.on_refused: Callable[[], None] = lambda: None   # the link's counter
         self.upload: _Upload | None = None
+        self.done: tuple[tuple[int, int], int, int] | None = None   # last upload: peer, type, n
 
     def _ack(self, peer: tuple[int, int], mission_type: int, result: int) -> None:
         self.send(mav.MAVLink_mission_ack_message(peer[0], peer[1], result, mission_type))
@@ -88,6 +89,7 @@ class MissionService:
             self._ack(peer, mtype, mav.MAV_MISSION_UNSUPPORTED)
             return
         if kind == "MISSION_COUNT":
+            self.done = None
             if msg.count > ms.MAX_ITEMS:
                 self.on_refused()
                 self._ack(peer, mtype, mav.MAV_MISSION_NO_SPACE)
@@ -103,6 +105,10 @@ class MissionService:
             self._request(self.upload)
         elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             up = self.upload
+            if up is None and self.done == (peer, mtype, msg.seq + 1):
+                # its last item again: the ground station missed the ACK (PX4 answers again)
+                self._ack(peer, mtype, mav.MAV_MISSION_ACCEPTED)
+                return
             if up is None or peer != up.peer or mtype != up.mission_type:
                 return
             up.last_rx = time.monotonic()
@@ -115,15 +121,15 @@ class MissionService:
                 self.on_refused()
                 self.upload = None
                 self._ack(peer, mtype, ACK_ERRORS[problem])
-                ap.outbox.post(Notice(Severity.WARNING,
-                                        f"Mission item {msg.seq} refused ({problem}); "
-                                        "previous mission kept"))
+                ap.outbox.post(Notice(Severity.WARNING,   # (<= 50 characters: one STATUSTEXT)
+                                        f"Mission item {msg.seq}: {problem}; old plan kept"))
                 return
             up.items.append(item)
             if len(up.items) < up.count:
                 self._request(up)
                 return
             self.upload = None
+            self.done = (peer, mtype, up.count)
             ap.set_plan(mtype, up.items)
             self._ack(peer, mtype, mav.MAV_MISSION_ACCEPTED)
             if mtype == 0:
