@@ -25,7 +25,9 @@ async def _fly(address: str) -> None:
     loop = asyncio.get_running_loop()
     t0 = loop.time()
     await poll(tel.health_all_ok, 3.0)
-    assert loop.time() - t0 <= 3.0
+    # wall time, from the connection: health comes with the first streams (a few hundred ms);
+    # 3 s is what a user waits before calling a vehicle unhealthy
+    assert 0.0 <= loop.time() - t0 <= 3.0
     assert (await tel.health()).is_armable
 
     # parameters: an int and a float round-trip

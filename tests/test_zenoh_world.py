@@ -110,7 +110,9 @@ def _world_scenario(ep_listen: str, ep_connect: list[str], netns: list[str | Non
         killed = time.monotonic()
         got = w.wait(lambda: [e for t, e in w.events if "left" in e["text"]], 5, "left event")
         left_at = next(t for t, e in w.events if "left" in e["text"])
-        assert left_at - killed < 1.0, f"worker dropped after {left_at - killed:.2f} s"
+        # wall time: after the kill (the event is about it), and within a second: liveliness
+        # ends with the session's TCP connection, a timeout-based detection would take longer
+        assert 0.0 <= left_at - killed < 1.0, f"worker dropped after {left_at - killed:.2f} s"
         assert "vehicles 9..12" in got[0]["text"]
         alive = ids[:8]
         t_kill = _min_t(w, alive)
@@ -193,6 +195,8 @@ def test_real_time_world_paces_the_world_clock():
             samples.append((_min_t(w, ids) - t0) * 1e-6 / (time.monotonic() - w0))
             if 4.5 <= samples[-1] <= 5.5:
                 break
+        # +-10 %: the world clock is paced to 5x of wall time (the upper bound: it never runs
+        # ahead); the subscriber's view lags by a state period at each end of a 2 s window
         assert 4.5 <= samples[-1] <= 5.5, samples
         # both workers follow the paced clock (no lockstep: a late state may be skipped)
         latest = [w.latest(v).t_us for v in ids]
