@@ -19,6 +19,7 @@ import itertools
 import math
 import os
 import select
+import socket
 import struct
 import sys
 import tempfile
@@ -50,6 +51,7 @@ class Rx(NamedTuple):
 
 
 Match = Callable[[Any], bool]
+RCVBUF_BYTES = 4 << 20   # (the kernel caps it at net.core.rmem_max)
 
 
 def _types(types: str | Iterable[str] | None) -> frozenset[str] | None:
@@ -67,6 +69,11 @@ class MavlinkClient:
         self.address = address
         self.conn = mavutil.mavlink_connection(address, source_system=source_system,
                                                source_component=source_component)
+        if isinstance(self.conn, mavutil.mavudp):   # room for a second of a fast clock's
+            try:                                     # telemetry while a loaded machine stalls
+                self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
+            except OSError:
+                pass
         if key is not None:
             self.conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=(
                 (lambda *_: True) if accept_unsigned else None))

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
-from conftest import HOLD, HOME, LAND, RTL, api_sim, armed, deg_e7
+from conftest import HOLD, HOME, LAND, RTL, api_sim, armed, deg_e7, quiet
 from live_vehicle import live_vehicle
 from sitl.api import Sim, Vehicle
 from sitl.autopilot import commands as cmd
@@ -377,16 +377,17 @@ def test_fence_uploaded_over_the_mission_protocol_and_breached_returns(mavlink):
 
 
 def test_gcs_heartbeats_stop_and_the_vehicle_lands_and_says_so(mavlink):
-    # speed factor 10: the GCS's 1 Hz heartbeats are 10 s of sim time apart, more than
+    # speed factor 6: the GCS's 1 Hz heartbeats are 6 s of sim time apart, more than
     # COM_DL_LOSS_T; the link must still count as alive while they keep coming
-    with live_vehicle(speed_factor=10.0) as v:
+    with live_vehicle(speed_factor=6.0) as v:
         c = mavlink(v.pymavlink_address)
+        quiet(c)
         c.gcs_heartbeats()
         c.set_param("NAV_DLL_ACT", 3)
         c.set_param("COM_DL_LOSS_T", 5.0)
         _takeoff(c)
         mark = c.mark()
-        time.sleep(3.0)                                 # 30 s of sim time with heartbeats
+        time.sleep(3.0)                                 # 18 s of sim time with heartbeats
         assert not any("ground station" in t or "Failsafe" in t for t in c.texts(0))
         assert {m.custom_mode for m in c.messages("HEARTBEAT", since=mark)} == {HOLD}
         c.gcs_heartbeats(False)
@@ -396,8 +397,8 @@ def test_gcs_heartbeats_stop_and_the_vehicle_lands_and_says_so(mavlink):
                          10.0, stopped)
         assert lost is not None, c.texts(stopped)
         # COM_DL_LOSS_T = 5 s of silence on the link's wall clock (and on sim time, which at
-        # 10x is long past): not before 5 s after the last heartbeat left; the vehicle checks
-        # at 10 Hz of sim time (10 ms of wall time here), so 1 s more is a loaded machine's
+        # 6x is long past): not before 5 s after the last heartbeat left; the vehicle checks
+        # at 10 Hz of sim time (17 ms of wall time here), so 1 s more is a loaded machine's
         # slack, not a second clock
         assert 5.0 <= lost.t - last <= 6.0, lost.t - last
         k = c.index_of(lost.msg)

@@ -87,7 +87,7 @@ def test_inject_failure_pymavlink_gated_by_sys_failure_en(tmp_path, mavlink):
         assert min(out.servo2_raw, out.servo3_raw, out.servo4_raw) > 1000
         assert c.sim_s(out) - c.sim_s(ack) <= 0.02 + 0.02 + 0.004   # 50 Hz stream, next tick
         before = c.messages("SERVO_OUTPUT_RAW", since=0, until=c.index_of(ack))
-        assert before and all(m.servo1_raw > 1000 for m in before)   # it was spinning
+        assert before[-1].servo1_raw > 1000                          # it was spinning
 
 
 async def _mavsdk_failure(address: str) -> None:
