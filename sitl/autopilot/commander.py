@@ -126,7 +126,7 @@ class Commander:
         st.armed = True
         self._armed_at_s = st.t_s
         self._has_flown = False
-        if st.est is not None:  # PX4 sets home where the vehicle arms
+        if st.est is not None and not st.home_manual:  # PX4 sets home where it arms
             st.home_ned_m = np.array([st.est[POS][0], st.est[POS][1], st.ground_d_m])
         self.notice("Armed")
         if st.mode is FlightMode.TAKEOFF:  # armed in Takeoff mode: go
@@ -254,6 +254,7 @@ class Commander:
         if not np.all(np.isfinite(home)):
             return self.refuse(Refusal.DENIED, "Set home denied: position not finite")
         self._st.home_ned_m = home
+        self._st.home_manual = home_ned_m is not None
         self.notice("Home position set")
         return CommandResult.ok()
 

@@ -32,6 +32,7 @@ class AutopilotState:
         self.origin = origin                  # geodetic (lat, lon, alt AMSL) of NED (0, 0, 0)
         self.ground_d_m = ground_d_m          # NED down of the ground plane under the vehicle
         self.home_ned_m = np.array(home_ned_m, dtype=float)
+        self.home_manual = False   # set by hand to a position: arming keeps it (PX4)
         self.land_detector = LandDetector(landed=True)
         self.t_s = 0.0                        # sim time of the last control tick
         self.est: np.ndarray | None = None    # the last estimate row (None before the first)

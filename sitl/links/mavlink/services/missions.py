@@ -84,6 +84,7 @@ class MissionService:
         self.port = link.port
         self.send = link.send
         self.upload: _Upload | None = None
+        self.done: tuple[tuple[int, int], int, int] | None = None   # last upload: peer, type, n
         self.commands = {mav.MAV_CMD_MISSION_START: self._start,
                          mav.MAV_CMD_DO_SET_MISSION_CURRENT: self._set_current_command}
 
@@ -126,6 +127,7 @@ class MissionService:
 
     def _count(self, msg: mav.MAVLink_message, peer: tuple[int, int], mtype: int) -> None:
         """MISSION_COUNT: an upload starts (or, for 0 items, the plan is cleared)."""
+        self.done = None
         if msg.count > ms.MAX_ITEMS:
             self.link.refused()
             self._ack(peer, mtype, mav.MAV_MISSION_NO_SPACE)
@@ -142,6 +144,10 @@ class MissionService:
     def _item(self, msg: mav.MAVLink_message, peer: tuple[int, int], mtype: int) -> None:
         """MISSION_ITEM(_INT) of the upload in progress: checked, stored, the next asked."""
         up = self.upload
+        if up is None and self.done == (peer, mtype, msg.seq + 1):
+            # its last item again: the ground station missed the ACK (PX4 answers again)
+            self._ack(peer, mtype, mav.MAV_MISSION_ACCEPTED)
+            return
         if up is None or peer != up.peer or mtype != up.mission_type:
             return
         up.last_rx = time.monotonic()
@@ -154,14 +160,15 @@ class MissionService:
             self.link.refused()
             self._end()
             self._ack(peer, mtype, ACK_ERRORS[problem])
-            self.port.post(Notice(Severity.WARNING, f"Mission item {msg.seq} refused "
-                                  f"({problem}); previous mission kept"))
+            self.port.post(Notice(Severity.WARNING,   # (<= 50 characters: one STATUSTEXT)
+                                  f"Mission item {msg.seq}: {problem}; old plan kept"))
             return
         up.items.append(item)
         if len(up.items) < up.count:
             self._request(up)
             return
         self._end()
+        self.done = (peer, mtype, up.count)
         self.port.set_plan(mtype, up.items)
         self._ack(peer, mtype, mav.MAV_MISSION_ACCEPTED)
         if mtype == 0:
