@@ -22,8 +22,8 @@ class AutopilotState:
     Writers: Autopilot.update sets t_s and est every control tick; the Commander sets armed,
     mode with nav (the active navigator mode) and home_ned_m.  Everyone else reads."""
 
-    __slots__ = ("params", "outbox", "origin", "ground_d_m", "home_ned_m", "land_detector",
-                 "t_s", "est", "armed", "mode", "nav")
+    __slots__ = ("params", "outbox", "origin", "ground_d_m", "home_ned_m", "home_manual",
+                 "land_detector", "t_s", "est", "armed", "mode", "nav")
 
     def __init__(self, params: Parameters, outbox: Outbox, origin: tuple[float, float, float],
                  ground_d_m: float, home_ned_m: Sequence[float]) -> None:
