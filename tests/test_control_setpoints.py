@@ -18,10 +18,11 @@ def _hovering():
 
 
 def _offboard(sim, kind: SetpointKind, **fields) -> None:
-    """Stream one offboard setpoint and switch to Offboard, as a companion computer does."""
+    """Fly one raw setpoint, as a scenario's timeline entry does (no stream to keep alive:
+    these tests are about the control cascade, not the offboard protocol)."""
     v = sim.vehicle(0)
-    v.offboard(kind, **fields)
-    assert v.command(cmd.SetMode(FlightMode.OFFBOARD)).accepted
+    assert v.command(cmd.Direct(kind, fields)).accepted
+    assert v.mode is FlightMode.OFFBOARD
 
 
 def _hover_thrust() -> float:
