@@ -343,7 +343,8 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser, beacon) -> i
             runtime.close()
             print(f"sitl: error: control port {args.control_port}: {exc}", file=sys.stderr)
             return 2
-        server.start()
+        server.start(runtime.supervisor)
+        runtime.channels.add(server.counters)
         closers.append(server.close)
         state = "paused until step/run_until" if args.lockstep else "pause/resume/step/mode"
         lines.append(f"sitl: control udp {server.local[0]}:{server.local[1]} "

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import selectors
 import threading
+import time
 from collections.abc import Callable
 
 from pymavlink.dialects.v20 import common as mav
@@ -19,8 +20,10 @@ from sitl.autopilot.notices import MissionChanged, MissionReached, Reader
 from sitl.engine.clock_control import UNLIMITED, ClockControl
 from sitl.engine.loop import Engine, HookOrder, TickHook
 from sitl.engine.simulation import Simulation, StepHook
+from sitl.links.channels import Announcer, ChannelReport
 from sitl.links.mavlink.link import MavlinkLink
 from sitl.links.mavlink.messages import mission_current
+from sitl.links.supervisor import Supervisor
 
 SELECT_TIMEOUT_S = 0.05
 
@@ -44,7 +47,12 @@ class Runtime:
             self._by_vehicle.setdefault(link.vehicle, []).append(
                 (link, engine.ports[link.vehicle].notices()))
         engine.add_tick_hook(self._publish, HookOrder.LINKS)
-        self._net = threading.Thread(target=self._network_loop, name="sitl-network", daemon=True)
+        # server threads (network, control port) are supervised: one that dies is restarted
+        # and says so on every vehicle; every other input channel reports its counters
+        self.announcer = Announcer(self.inbox, engine.ports)
+        self.supervisor = Supervisor(self.announcer.say)
+        self.channels = ChannelReport(engine.ports)
+        engine.add_tick_hook(self.channels, HookOrder.LINKS)
 
     def heard(self, k: int) -> bool:
         """Has any client spoken to vehicle k over one of its links yet?"""
@@ -59,9 +67,16 @@ class Runtime:
     # --------------------------------------------------------------------- network thread
     def _network_loop(self) -> None:
         sel = selectors.DefaultSelector()
-        for link in self.links:
-            for sock in link.endpoint.sockets():
-                sel.register(sock, selectors.EVENT_READ, link)
+        try:
+            for link in self.links:
+                for sock in link.endpoint.sockets():
+                    if sock.fileno() >= 0:
+                        sel.register(sock, selectors.EVENT_READ, link)
+            self._serve_network(sel)
+        finally:
+            sel.close()
+
+    def _serve_network(self, sel: selectors.BaseSelector) -> None:
         while not self.stop_event.is_set():
             try:
                 events = sel.select(SELECT_TIMEOUT_S)
@@ -83,7 +98,6 @@ class Runtime:
                     sel.unregister(sock.fileobj)
             for link in self.links:
                 link.heartbeat_floor()
-        sel.close()
 
     # ------------------------------------------------------------------ simulation thread
     def _publish(self, sim: Simulation) -> None:
@@ -122,7 +136,7 @@ class Runtime:
         """Run until stop() or end_us (blocks the calling thread, which becomes the simulation
         thread)."""
         engine, sim, clock = self.engine, self.sim, self.clock
-        self._net.start()
+        self.supervisor.spawn("network", self._network_loop, self.stop_event)
         for link in self.links:  # heartbeats and streams from the first moment
             link.on_tick(sim.t_us, lambda i=link.vehicle: sim.snapshot(i))
             if link.last_snapshot is not None:
@@ -142,7 +156,10 @@ class Runtime:
             clock.advanced(sim.t_us, sim.physics_steps)
             if self.end_us is not None and sim.t_us >= self.end_us:
                 self.stop_event.set()
-        self._net.join(timeout=1.0)
+        deadline = time.monotonic() + 1.0
+        while self.supervisor.alive("network") and time.monotonic() < deadline:
+            time.sleep(0.01)
+        self.supervisor.close()
 
     def stop(self) -> None:
         self.stop_event.set()

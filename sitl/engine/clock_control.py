@@ -2,17 +2,21 @@
 
 The simulation thread asks `allowance()` before each chunk of physics steps and reports with
 `advanced()`; controllers on other threads (the UDP control channel, tests, later a Zenoh world)
-call pause/resume/step/run_until/set_speed.  The same requests, as plain dicts, go through
-`handle()`, so every transport speaks one protocol.
+call pause/resume/step/run_until/set_speed.  The same requests, as JSON objects, are checked
+by `parse_request` into a typed `ClockRequest` (explicit ranges, a reason for every refusal)
+and carried out by `begin()` (or `handle()`, which waits), so every transport speaks one
+protocol.
 """
 
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
+from sitl.config.untrusted import Fields, JsonLimits, Refused, shown
 from sitl.engine.clock import ClockKind, Pacer
 
 UNLIMITED = -1
@@ -176,44 +180,83 @@ class ClockControl:
                     "run_wall_s": wall}
 
     # ---------------------------------------------------------------------- one protocol
-    def handle(self, request: dict[str, Any], timeout_s: float = 60.0) -> dict[str, Any]:
-        """Carry out one request ({"op": ...}); the reply has "ok" and the clock status.
+    def begin(self, req: ClockRequest) -> int | None:
+        """Carry out a typed request without waiting; step/run_until return the physics-step
+        count to wait for (see `reached`).  Refusals raise ValueError with the reason."""
+        if req.op == "pause":
+            self.pause()
+        elif req.op == "resume":
+            self.resume()
+        elif req.op == "step":
+            return self.step(req.n)
+        elif req.op == "run_until":
+            assert req.t_us is not None
+            return self.run_until(req.t_us)
+        elif req.op == "mode":
+            assert req.mode is not None
+            self.set_mode(req.mode, req.speed_factor)
+        return None
 
-        ops: status, pause, resume, step {n}, run_until {t_s | t_us}, mode {mode, speed_factor}
-        step/run_until reply once the simulation got there (lockstep)."""
-        op = request.get("op")
+    def reached(self, physics_steps: int) -> bool:
+        """Has the simulation done physics_steps steps?"""
+        with self._cv:
+            return self._steps >= physics_steps
+
+    def handle(self, request: Any, timeout_s: float = 60.0) -> dict[str, Any]:
+        """Carry out one request as a dict ({"op": ...}, checked by `parse_request`); the reply
+        has "ok" (and "error" when refused) and the clock status.  Blocks until step/run_until
+        got there (in-process callers; the UDP server waits without blocking)."""
         try:
-            if op == "status":
-                pass
-            elif op == "pause":
-                self.pause()
-            elif op == "resume":
-                self.resume()
-            elif op in ("step", "run_until"):
-                if op == "step":
-                    n = request.get("n", 1)
-                    if not isinstance(n, int) or isinstance(n, bool):
-                        raise ValueError("step needs an integer n >= 0")
-                    target = self.step(n)
-                else:
-                    t_us = request.get("t_us")
-                    if t_us is None and isinstance(request.get("t_s"), (int, float)):
-                        t_us = round(float(request["t_s"]) * 1e6)
-                    if not isinstance(t_us, int) or isinstance(t_us, bool):
-                        raise ValueError("run_until needs t_s (number) or t_us (integer)")
-                    target = self.run_until(t_us)
-                if not self.wait_steps(target, timeout_s):
-                    raise TimeoutError(f"simulation did not reach step {target} in {timeout_s} s")
-            elif op == "mode":
-                names = [k.value for k in ClockKind]
-                if request.get("mode") not in names:
-                    raise ValueError(f"mode must be one of {names}")
-                kind = ClockKind(request["mode"])
-                factor = request.get("speed_factor")
-                self.set_mode(kind, None if factor is None else float(factor))
-            else:
-                raise ValueError(f"unknown op {op!r}; ops: status, pause, resume, step, "
-                                 "run_until, mode")
-        except (ValueError, TypeError, TimeoutError) as exc:
+            target = self.begin(parse_request(request))
+            if target is not None and not self.wait_steps(target, timeout_s):
+                raise TimeoutError(f"simulation did not reach step {target} in {timeout_s} s")
+        except (ValueError, TimeoutError) as exc:   # Refused is a ValueError
             return {"ok": False, "error": str(exc), **self.status()}
         return {"ok": True, **self.status()}
+
+
+OPS: dict[str, tuple[str, ...]] = {"status": (), "pause": (), "resume": (), "step": ("n",),
+                                   "run_until": ("t_s", "t_us"),
+                                   "mode": ("mode", "speed_factor")}
+MAX_STEPS_PER_REQUEST = 10**9        # 11.6 days at 1 kHz physics
+MAX_T_US = 2**53                     # 285 years of sim time
+MIN_SPEED_FACTOR = 0.01              # slower would stall a stop request in one paced sleep
+MAX_SPEED_FACTOR = 1e6
+REQUEST_LIMITS = JsonLimits(max_bytes=4096, max_depth=2)
+
+
+@dataclass(frozen=True)
+class ClockRequest:
+    """One clock request with typed, range-checked fields."""
+
+    op: str                          # a key of OPS
+    n: int = 1                       # step: physics steps
+    t_us: int | None = None          # run_until: sim time
+    mode: ClockKind | None = None    # mode
+    speed_factor: float | None = None
+
+
+def parse_request(obj: Any, transport_keys: tuple[str, ...] = ("id",)) -> ClockRequest:
+    """A ClockRequest from a decoded JSON object, or Refused naming the field and its range.
+
+    ops: status, pause, resume, step {n}, run_until {t_s | t_us}, mode {mode, speed_factor};
+    transport_keys (the reply's "id") are allowed beside an op's own keys."""
+    f = Fields(obj, "a request")
+    op = obj.get("op")
+    if not isinstance(op, str) or op not in OPS:
+        raise Refused(f"unknown op {shown(op)}; ops: {', '.join(OPS)}")
+    f.only(("op", *OPS[op], *transport_keys))
+    if op == "step":
+        return ClockRequest(op, n=f.integer("n", 0, MAX_STEPS_PER_REQUEST, default=1))
+    if op == "run_until":
+        if f.has("t_s") == f.has("t_us"):
+            raise Refused("run_until needs t_s (number) or t_us (integer), one of them")
+        t_s = f.number("t_s", 0.0, MAX_T_US * 1e-6, default=None, unit="s")
+        t_us = round(t_s * 1e6) if t_s is not None else f.integer("t_us", 0, MAX_T_US)
+        return ClockRequest(op, t_us=t_us)
+    if op == "mode":
+        names = [k.value for k in ClockKind]
+        mode = f.text("mode", max_chars=16, choices=names)
+        factor = f.number("speed_factor", MIN_SPEED_FACTOR, MAX_SPEED_FACTOR, default=None)
+        return ClockRequest(op, mode=ClockKind(mode), speed_factor=factor)
+    return ClockRequest(op)
