@@ -137,7 +137,8 @@ def test_a_notice_reaches_a_mavlink_client_a_zenoh_subscriber_and_the_api():
     assert [n.text for n in other.notices()] == ["Armed"]     # nobody took another's
 
 
-def test_a_command_that_breaks_its_handler_is_counted_and_the_vehicle_flies_on():
+def test_a_command_that_breaks_its_handler_is_counted_and_the_vehicle_flies_on(monkeypatch):
+    monkeypatch.setenv("SITL_TEST_HOOKS", "1")   # {"cmd": "_raise"} makes the handler raise
     ep = f"tcp/127.0.0.1:{free_tcp_port()}"
     with live_vehicle("--zenoh", ep, "--world", "oops", speed_factor=4.0) as v:
         conn = mavutil.mavlink_connection(v.pymavlink_address, source_system=255)
@@ -147,9 +148,8 @@ def test_a_command_that_breaks_its_handler_is_counted_and_the_vehicle_flies_on()
             assert w.command(1, {"cmd": "arm"})["accepted"]
             assert w.command(1, {"cmd": "takeoff", "altitude": 3.0})["accepted"]
             mav.pump(2.0)
-            # an integer beyond any float breaks the number check inside parsing
-            w.session.put("sitl/oops/vehicle/1/cmd", '{"cmd": "takeoff", "altitude": 1'
-                          + "0" * 400 + "}")
+            # (parsing refuses every bad value now: only the test hook can break the handler)
+            w.session.put("sitl/oops/vehicle/1/cmd", '{"cmd": "_raise"}')
             said = mav.wait(lambda: [t for t in mav.texts(1) if "Handler error" in t], 10,
                             "the error reported")
             t_before = w.latest(1).t_us

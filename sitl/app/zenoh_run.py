@@ -118,6 +118,7 @@ class ZenohRun:
         ids = [i + 1 for i in runtime.instances]
         self.bus = VehicleBus(self.session, self.world, runtime.engine, ids, rate_hz)
         self.bus.attach(publish_now=self.joined is None)
+        runtime.channels.add(self.bus.counters)   # in the vehicles' channel report
         runtime.world = self.bus.world_view   # other vehicles' states, by id
         lines = [f"sitl: zenoh world {self.world}: vehicles {ids[0]}..{ids[-1]} on "
                  f"sitl/{self.world}/vehicle/<id>/state at "
@@ -130,6 +131,7 @@ class ZenohRun:
             self.worker = WorkerClock(self.session, self.world, self.joined, runtime.clock,
                                       runtime.engine)
             runtime.add_tick_hook(self.worker.on_tick, HookOrder.WORLD)
+            runtime.channels.add(self.worker.counters)
             lines.append(f"sitl: worker {self.joined.worker} of world {self.world} "
                          f"({self.joined.mode}, joined at t = {self.joined.t_us * 1e-6:.3f} s)")
         return lines

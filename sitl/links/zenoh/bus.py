@@ -1,9 +1,15 @@
 """A process's vehicles on the Zenoh world bus: state and status out, commands in, `get`
-answers for params and info, and a view of every other vehicle's state in the world."""
+answers for params and info, and a view of every other vehicle's state in the world.
+
+Every callback runs on a Zenoh thread behind `guarded`: an exception is counted (the
+channel's `err`), told once on stderr, a query still gets an error reply, and Zenoh never
+sees it.  Commands are parsed there (sitl.links.zenoh.commands), queries' parameters too.
+"""
 
 from __future__ import annotations
 
 import json
+import re
 import threading
 from collections.abc import Sequence
 
@@ -12,19 +18,27 @@ import zenoh
 from sitl.autopilot.modes import Notice
 from sitl.autopilot.notices import Event, MissionChanged, MissionReached
 from sitl.engine.loop import Engine, HookOrder
+from sitl.links.channels import ChannelCounters
 from sitl.links.zenoh import codec, keys
+from sitl.links.zenoh.callbacks import guarded
 from sitl.links.zenoh.commands import CommandHandler
 from sitl.links.zenoh.publisher import StatePublisher
+
+
+PARAM_NAME = re.compile(r"[A-Z0-9_]{1,16}")   # PX4 parameter ids: at most 16 characters
 
 
 class WorldView:
     """The latest decoded state of every vehicle in the world (any process), by vehicle id.
     Filled on Zenoh's threads; read `states` (a dict; copy it to iterate safely)."""
 
-    def __init__(self, session: zenoh.Session, world: str) -> None:
+    def __init__(self, session: zenoh.Session, world: str,
+                 counters: ChannelCounters | None = None) -> None:
         self.states: dict[int, codec.State] = {}
         self.rx_bad = 0
-        self._sub = session.declare_subscriber(keys.vehicle(world, "*", "state"), self._on)
+        counters = counters if counters is not None else ChannelCounters("zenoh")
+        self._sub = session.declare_subscriber(keys.vehicle(world, "*", "state"),
+                                               guarded(counters, "zenoh states", self._on))
 
     def _on(self, sample: zenoh.Sample) -> None:
         try:
@@ -69,15 +83,21 @@ class VehicleBus:
         self._notice_pubs = [session.declare_publisher(keys.vehicle(world, v, "notice"))
                              for v in self.ids]
         self._notices = [port.notices() for port in self.ports]
-        self.commands = CommandHandler(engine.ports, self._ack)
+        self.counters = ChannelCounters("zenoh")   # commands and queries
+        self.commands = CommandHandler(engine.ports, self._ack, self.inbox, self.counters)
         self._lock = threading.Lock()
+        c = self.counters
         self._decl = [
-            session.declare_subscriber(keys.vehicle(world, "*", "cmd"), self._on_cmd),
-            session.declare_queryable(keys.vehicle(world, "*", "params"), self._on_params),
-            session.declare_queryable(keys.vehicle(world, "*", "info"), self._on_info),
-            session.declare_queryable(keys.vehicle(world, "*", "status"), self._on_status),
+            session.declare_subscriber(keys.vehicle(world, "*", "cmd"),
+                                       guarded(c, "zenoh commands", self._on_cmd)),
+            session.declare_queryable(keys.vehicle(world, "*", "params"),
+                                      guarded(c, "zenoh params", self._on_params)),
+            session.declare_queryable(keys.vehicle(world, "*", "info"),
+                                      guarded(c, "zenoh info", self._on_info)),
+            session.declare_queryable(keys.vehicle(world, "*", "status"),
+                                      guarded(c, "zenoh status", self._on_status)),
         ]
-        self.world_view = WorldView(session, world) if see_world else None
+        self.world_view = WorldView(session, world, c) if see_world else None
 
     # ------------------------------------------------------------------ simulation thread
     def attach(self, publish_now: bool = True) -> None:
@@ -106,8 +126,8 @@ class VehicleBus:
     # --------------------------------------------------------------------- Zenoh threads
     def _on_cmd(self, sample: zenoh.Sample) -> None:
         k = self._index.get(keys.vehicle_id_of(str(sample.key_expr)))
-        if k is not None:   # ours: act on the simulation thread
-            self.inbox.put((self.commands, (k, sample.payload.to_bytes())))
+        if k is not None:   # ours: parsed here, acted on on the simulation thread
+            self.commands.receive(k, sample.payload.to_bytes())
 
     def _matching(self, query: zenoh.Query, leaf: str):
         for k, vid in enumerate(self.ids):
@@ -116,14 +136,25 @@ class VehicleBus:
                 yield k, vid, key
 
     def _on_params(self, query: zenoh.Query) -> None:
+        """All parameters, or ?name=NAME for one ({"error": ...} when there is none)."""
+        matching = list(self._matching(query, "params"))
+        if not matching:
+            return
+        self.counters.count("rx")
         name = query.parameters.get("name")
-        for k, vid, key in self._matching(query, "params"):
+        if name is not None and not PARAM_NAME.fullmatch(name):
+            self.counters.count("ref")
+            name_error = {"error": f"name must be a parameter id (A-Z, 0-9, _; at most 16 "
+                                   f"characters), got {name[:20]!r}"}
+        for k, vid, key in matching:
             params = self.ports[k].params
-            if name is not None:
+            if name is None:
+                body = {n: params[n] for n in params}
+            elif not PARAM_NAME.fullmatch(name):
+                body = name_error
+            else:
                 body = {name: params[name]} if name in params else \
                     {"error": f"no parameter {name!r}"}
-            else:
-                body = {n: params[n] for n in params}
             query.reply(key, json.dumps(body))
 
     def _on_status(self, query: zenoh.Query) -> None:

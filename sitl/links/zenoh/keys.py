@@ -30,10 +30,9 @@ def vehicle_id_of(key: str) -> int | None:
     parts = key.split("/")
     for k, p in enumerate(parts[:-1]):
         if p == "vehicle":
-            try:
-                return int(parts[k + 1])
-            except ValueError:
-                return None
+            chunk = parts[k + 1]   # plain decimal digits only ('1_0', ' 1', '²' are not ids)
+            ok = 0 < len(chunk) <= 6 and chunk.isascii() and chunk.isdigit()
+            return int(chunk) if ok else None
     return None
 
 
