@@ -3,20 +3,30 @@ membership of workers (from liveliness, so a killed worker is dropped when its s
 
 Lockstep: the clock advances one control period only when every live worker reported that
 step done.  Real time: the clock is paced at speed_factor x wall time and nobody is waited for.
+Every message from the bus is parsed by sitl.world.protocol first; refusals are answered (a
+join) or dropped (a done report), counted, and reported as a world event at most every
+REPORT_PERIOD_S ("Link world: rx ... bad ... ref ...").  The clock loop never dies: a step
+that raised is counted, told once, and tried again.
 """
 
 from __future__ import annotations
 
 import json
+import sys
 import threading
 import time
+import traceback
 from collections.abc import Callable, Sequence
 
 import zenoh
 
+from sitl.config.untrusted import Refused
+from sitl.links.channels import REPORT_PERIOD_S, ChannelCounters
 from sitl.links.zenoh import keys
+from sitl.links.zenoh.callbacks import guarded
 from sitl.links.zenoh.session import open_session
 from sitl.world import protocol as pr
+from sitl.world.ids import VehicleIds
 
 REPEAT_S = 0.5         # re-send a step request nobody answered (a worker joining right then)
 WAIT_S = 0.05
@@ -38,8 +48,12 @@ class Coordinator:
         self.steps = 0
         self.members: dict[str, int] = {}        # worker -> world time it joined
         self.reached: dict[str, int] = {}        # worker -> last reported t_us
-        self.vehicles: dict[str, tuple[int, int]] = {}   # worker -> (first id, count)
-        self._next_instance = 0
+        self.ids = VehicleIds()                  # worker -> its vehicle instances
+        self.counters = ChannelCounters("world")
+        self._auto_worker = 0
+        self._told = (0,) * 4
+        self._last_report_s = 0.0
+        self._loop_error_told = False
         self._joins = 0                          # bumped per join: re-send the pending step
         self._cv = threading.Condition()
         self._stop = threading.Event()
@@ -47,57 +61,69 @@ class Coordinator:
         s, w = self.session, self.world
         self._step_pub = s.declare_publisher(keys.world(w, pr.STEP), express=True)
         self._event_pub = s.declare_publisher(keys.world(w, pr.EVENT))
+        c = self.counters
         self._decl = [
-            s.declare_queryable(keys.world(w, pr.JOIN), self._on_join),
-            s.declare_queryable(keys.world(w, pr.INFO), self._on_info),
-            s.declare_subscriber(pr.done_key(w, "*"), self._on_done),
-            s.liveliness().declare_subscriber(keys.worker_alive(w, "*"), self._on_alive,
+            s.declare_queryable(keys.world(w, pr.JOIN), guarded(c, "world join", self._on_join)),
+            s.declare_queryable(keys.world(w, pr.INFO), guarded(c, "world info", self._on_info)),
+            s.declare_subscriber(pr.done_key(w, "*"), guarded(c, "world done", self._on_done)),
+            s.liveliness().declare_subscriber(keys.worker_alive(w, "*"),
+                                              guarded(c, "world members", self._on_alive),
                                               history=True),
         ]
 
     # --------------------------------------------------------------------- Zenoh threads
     def _on_join(self, query: zenoh.Query) -> None:
+        self.counters.count("rx")
+        params = query.parameters
         try:
-            count = int(query.parameters.get("count") or 1)
-        except ValueError:
-            count = 0
-        wid = query.parameters.get("worker") or f"w{self._next_instance}"
-        if count < 1:
-            query.reply(query.key_expr, json.dumps({"error": "count must be >= 1"}))
+            req = pr.parse_join(params.get("count"), params.get("worker"))
+            with self._cv:
+                wid = req.worker
+                if wid is None:
+                    wid, self._auto_worker = f"w{self._auto_worker}", self._auto_worker + 1
+                first = self.ids.reserve(wid, req.count)   # never reused once flown
+                t_us = self.t_us
+        except Refused as exc:
+            self.counters.refused(exc)
+            query.reply(query.key_expr, json.dumps({"error": str(exc)}))
             return
-        with self._cv:
-            first = self._next_instance
-            self._next_instance += count   # ids are never reused within a world
-            self.vehicles[wid] = (first + 1, count)
-            t_us = self.t_us
         query.reply(query.key_expr, json.dumps({
             "worker": wid, "instance": first, "t_us": t_us, "control_dt_us": self.control_dt_us,
             "mode": "lockstep" if self.lockstep else "real_time"}))
 
     def _on_info(self, query: zenoh.Query) -> None:
+        self.counters.count("rx")
         with self._cv:
             body = {"world": self.world, "t_us": self.t_us, "steps": self.steps,
                     "mode": "lockstep" if self.lockstep else "real_time",
                     "control_dt_us": self.control_dt_us,
-                    "workers": {w: {"vehicles": list(self.vehicles.get(w, (0, 0))),
+                    "workers": {w: {"vehicles": list(self.ids.of(w) or (0, 0)),
                                     "t_us": self.reached.get(w)} for w in self.members}}
         query.reply(query.key_expr, json.dumps(body))
 
     def _on_done(self, sample: zenoh.Sample) -> None:
+        """A worker reached a step: counted only from a member, for a step asked for."""
+        self.counters.count("rx")
         wid = str(sample.key_expr).rsplit("/", 1)[-1]
         try:
-            t_us = int(json.loads(sample.payload.to_bytes())["t_us"])
-        except (ValueError, KeyError, TypeError):
-            return
-        with self._cv:
-            self.reached[wid] = max(t_us, self.reached.get(wid, -1))
-            self._cv.notify_all()
+            t_us = pr.parse_done(sample.payload.to_bytes(), self.control_dt_us).t_us
+            with self._cv:
+                if wid not in self.members:
+                    raise Refused(f"{wid[:32]!r} is not a worker of this world")
+                if t_us > self.t_us + self.control_dt_us:
+                    raise Refused(f"t_us {t_us}: no such step asked for yet")
+                self.reached[wid] = max(t_us, self.reached.get(wid, -1))
+                self._cv.notify_all()
+        except Refused as exc:
+            self.counters.refused(exc)
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
         wid = str(sample.key_expr).rsplit("/", 1)[-1]
-        first, n = self.vehicles.get(wid, (0, 0))
-        ids = f"vehicles {first}..{first + n - 1}" if n else "no vehicles"
         with self._cv:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self.ids.confirm(wid)
+            first, n = self.ids.of(wid) or (0, 0)
+            ids = f"vehicles {first}..{first + n - 1}" if n else "no vehicles"
             if sample.kind == zenoh.SampleKind.PUT:
                 self.members[wid] = self.t_us
                 self._joins += 1
@@ -126,19 +152,45 @@ class Coordinator:
         end_us = None if duration_s is None else int(round(duration_s * 1e6))
         wall0, t0 = time.perf_counter(), self.t_us
         while not self._stop.is_set() and (end_us is None or self.t_us < end_us):
-            target = self.t_us + self.control_dt_us
-            if self.lockstep:
-                if not self._lockstep_step(target):
-                    continue
-            else:
-                wait = wall0 + (target - t0) * 1e-6 / self.speed_factor - time.perf_counter()
-                if wait > 0:
-                    self._stop.wait(wait)
-                self._publish_step(target)
-            with self._cv:
-                self.t_us = target
-                self.seq += 1
-                self.steps += 1
+            try:
+                self._advance(wall0, t0)
+                self._report_counters()
+            except Exception as exc:  # noqa: BLE001 - the world clock must go on
+                self.counters.count("err")
+                if not self._loop_error_told:
+                    self._loop_error_told = True
+                    print("sitl world: internal error in the clock loop (counted; the "
+                          "clock goes on):", file=sys.stderr)
+                    traceback.print_exception(exc, file=sys.stderr)
+                self._stop.wait(WAIT_S)
+
+    def _advance(self, wall0: float, t0: int) -> None:
+        """One world step: wait for the workers (lockstep) or the wall clock (real time)."""
+        target = self.t_us + self.control_dt_us
+        if self.lockstep:
+            if not self._lockstep_step(target):
+                return
+        else:
+            wait = wall0 + (target - t0) * 1e-6 / self.speed_factor - time.perf_counter()
+            if wait > 0:
+                self._stop.wait(wait)
+            self._publish_step(target)
+        with self._cv:
+            self.t_us = target
+            self.seq += 1
+            self.steps += 1
+
+    def _report_counters(self) -> None:
+        """A world event with the input counters when they changed (rate-limited)."""
+        now = time.monotonic()
+        if now - self._last_report_s < REPORT_PERIOD_S:
+            return
+        self._last_report_s = now
+        c = self.counters.snapshot()
+        refused = (c["bad"], c["ref"], c["drop"], c["err"])
+        if refused != self._told:
+            self._told = refused
+            self.event(self.counters.line(), "NOTICE")
 
     def _lockstep_step(self, target: int) -> bool:
         """One lockstep step: True once every live worker is at target (False: no workers)."""

@@ -1,30 +1,33 @@
 """A `sitl run` process as a worker of a world: it joins (gets its vehicle ids and the world
-clock), then steps its Simulation when the coordinator says so and reports when done."""
+clock), then steps its Simulation when the coordinator says so and reports when done.
+
+Step requests are parsed by sitl.world.protocol (t_us = (seq + 1) x the period) and, in a
+lockstep world once the worker runs, must lie within MAX_LEAD_US of the last one (the
+coordinator asks one period at a time): anything else is refused and counted (`counters`, in
+the vehicles' channel report), never obeyed.
+"""
 
 from __future__ import annotations
 
 import json
 import uuid
-from dataclasses import dataclass
 
 import zenoh
 
+from sitl.config.untrusted import Refused
+from sitl.links.channels import ChannelCounters
 from sitl.links.zenoh import keys
+from sitl.links.zenoh.callbacks import guarded
 from sitl.engine.clock_control import ClockControl
 from sitl.engine.loop import Engine
 from sitl.engine.simulation import Simulation
 from sitl.world import protocol as pr
+from sitl.world.protocol import Joined
 
 JOIN_TIMEOUT_S = 5.0
+MAX_LEAD_US = 1_000_000   # a step request this far beyond the last one is not the world's
 
-
-@dataclass(frozen=True)
-class Joined:
-    worker: str
-    instance: int          # first vehicle's instance (vehicle id = instance + 1)
-    t_us: int
-    control_dt_us: int
-    mode: str
+__all__ = ["Joined", "WorkerClock", "join"]
 
 
 def join(session: zenoh.Session, world: str, count: int,
@@ -34,11 +37,10 @@ def join(session: zenoh.Session, world: str, count: int,
     for reply in session.get(f"{keys.world(world, pr.JOIN)}?count={count};worker={wid}",
                              timeout=timeout_s):
         if reply.ok is not None:
-            body = json.loads(reply.ok.payload.to_string())
-            if "error" in body:
-                raise ValueError(f"world {world!r} refused to join: {body['error']}")
-            return Joined(body["worker"], body["instance"], body["t_us"],
-                          body["control_dt_us"], body["mode"])
+            try:
+                return pr.parse_joined(reply.ok.payload.to_bytes())
+            except Refused as exc:
+                raise ValueError(f"world {world!r} refused to join: {exc}") from None
     raise ValueError(f"no coordinator of world {world!r} answered within {timeout_s:g} s "
                      "(is `sitl world` running, and --connect its --listen endpoint?)")
 
@@ -62,20 +64,28 @@ class WorkerClock:
         self._target_us = -1
         self._reported_us = -1
         self._seq = -1
+        self.counters = ChannelCounters("world")
+        self._lockstep = joined.mode == "lockstep"   # each step at most a period ahead
         self._done = session.declare_publisher(pr.done_key(world, joined.worker),
                                                express=True)
-        self._sub = session.declare_subscriber(keys.world(world, pr.STEP), self._on_step)
+        self._sub = session.declare_subscriber(keys.world(world, pr.STEP),
+                                               guarded(self.counters, "world clock",
+                                                       self._on_step))
         # declared last: once the coordinator sees us, we already hear its steps
         self._token = session.liveliness().declare_token(keys.worker_alive(world,
                                                                            joined.worker))
 
     # --------------------------------------------------------------------- Zenoh thread
     def _on_step(self, sample: zenoh.Sample) -> None:
+        self.counters.count("rx")
         try:
-            body = json.loads(sample.payload.to_bytes())
-            seq, t_us = int(body["seq"]), int(body["t_us"])
-        except (ValueError, KeyError, TypeError):
+            step = pr.parse_step(sample.payload.to_bytes(), self.control_dt_us)
+            if self._lockstep and self._started and step.t_us > self._target_us + MAX_LEAD_US:
+                raise Refused(f"step to {step.t_us} us: beyond {MAX_LEAD_US} us ahead")
+        except Refused as exc:
+            self.counters.refused(exc)
             return
+        seq, t_us = step.seq, step.t_us
         if not self._started:   # the start time is set on the simulation thread
             self.inbox.put((self, (seq, t_us)))
             return
