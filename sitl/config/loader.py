@@ -18,6 +18,8 @@ from sitl.config.errors import ConfigError
 from sitl.config.schema import ScenarioConfig, VehicleConfig
 
 M = TypeVar("M", bound=BaseModel)
+MAX_FILE_BYTES = 1 << 20   # scenario and vehicle files are a few KiB
+SHOWN_CHARS = 60           # a bad value echoed in an error is cut to this
 
 
 @dataclass(frozen=True)
@@ -187,8 +189,16 @@ def _describe(model: type[BaseModel], err: dict[str, Any]) -> tuple[str | None, 
         if m and allowed and m.group(1) in allowed:
             key = f"{key}.{m.group(1)}" if key else m.group(1)
     if kind.startswith("value_error") or got is None or isinstance(got, dict):
-        return key, msg
-    return key, f"{msg} (got {got!r})"
+        return key, msg[:200]
+    return key, f"{msg} (got {_shown(got)})"
+
+
+def _shown(value: Any) -> str:
+    """A bad value as an error line may echo it: one short piece."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10 ** 30:
+        return f"an integer of {len(str(abs(value)))} digits"
+    text = repr(value)
+    return text if len(text) <= SHOWN_CHARS else text[:SHOWN_CHARS - 3] + "..."
 
 
 def _validate(model: type[M], data: dict[str, Any], path: Path) -> M:
@@ -200,15 +210,31 @@ def _validate(model: type[M], data: dict[str, Any], path: Path) -> M:
 
 
 def read_toml(path: Path) -> dict[str, Any]:
+    """The TOML tables of a file of at most MAX_FILE_BYTES, UTF-8; ConfigError (one line
+    naming the file and, where known, the line) for anything else."""
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            data = fh.read(MAX_FILE_BYTES + 1)
     except FileNotFoundError:
         raise ConfigError(str(path), None, "file not found") from None
     except OSError as exc:
         raise ConfigError(str(path), None, f"cannot read: {exc.strerror}") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise ConfigError(str(path), None, f"larger than {MAX_FILE_BYTES // 1024} KiB; a "
+                          "scenario or vehicle file is a few KiB")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise ConfigError(str(path), None, f"not UTF-8 text (line {line}, byte "
+                          f"{exc.start})") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(str(path), None, f"not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(str(path), None, "not valid TOML: arrays or tables nested too "
+                          "deeply") from None
 
 
 def load_vehicle(path: str | Path) -> VehicleConfig:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal, Union
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, model_validator
 
 from sitl.physics.layout import LayoutPreset
 
@@ -170,10 +170,10 @@ class FaultConfig(_Strict):
     t: NonNegFloat
     kind: FaultKind
     target: FaultTarget
-    instance: Annotated[int, Field(ge=0)] = 0   # motor number (vehicle file order), 0: all
+    instance: Annotated[int, Field(ge=0, le=255)] = 0   # motor number (file order), 0: all
     value: Finite | None = None   # motor: speed factor 0..1; battery: charge left 0..1;
     #                               sensors: the WRONG offset
-    vehicle: Annotated[int, Field(ge=0)] | None = None  # instance number; None: every vehicle
+    vehicle: Annotated[int, Field(ge=0, le=65534)] | None = None  # instance; None: every vehicle
 
     @model_validator(mode="after")
     def _supported(self) -> "FaultConfig":
@@ -196,7 +196,7 @@ SetpointKind = Literal[
 class SetpointConfig(_Strict):
     t: NonNegFloat
     kind: SetpointKind
-    vehicle: Annotated[int, Field(ge=0)] | None = None  # instance number; None: every vehicle
+    vehicle: Annotated[int, Field(ge=0, le=65534)] | None = None  # instance; None: every vehicle
     position: Vec3OrNan | None = None     # m NED (nan: not controlled)
     velocity: Vec3OrNan | None = None     # m/s NED
     acceleration: Vec3OrNan | None = None  # m/s^2 NED
@@ -222,7 +222,20 @@ class SetpointConfig(_Strict):
         return self
 
 
-ParamValue = Union[int, float]
+def _param_value(value: object) -> int | float:
+    """A parameter's value: a finite number (an integer within +-2**53, exactly), not a bool."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"must be a number (got {type(value).__name__})")
+    if isinstance(value, int) and abs(value) > 2**53:
+        raise ValueError("must be a number within +-2**53 (got an integer of "
+                         f"{len(str(abs(value)))} digits)")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"must be a finite number (got {value!r})")
+    return value
+
+
+ParamValue = Annotated[Union[int, float], BeforeValidator(_param_value)]
+MAX_INSTANCE = 65534     # vehicle id = instance + 1 fits 16 bits (the Zenoh state layout)
 
 
 class VehicleEntryConfig(_Strict):
@@ -231,12 +244,13 @@ class VehicleEntryConfig(_Strict):
     vehicle: str | None = None   # vehicle file (default: the scenario's `vehicle`)
     position: Vec3 | None = None  # m NED start (default: the next free spot of a 3 m grid)
     yaw: Finite = 0.0            # rad, start heading
-    instance: Annotated[int, Field(ge=0)] | None = None  # PX4 instance (default: list index)
+    # PX4 instance (default: the list index)
+    instance: Annotated[int, Field(ge=0, le=MAX_INSTANCE)] | None = None
 
 
 class ScenarioConfig(_Strict):
     vehicle: str | None = None   # needed unless every [[vehicles]] entry names its own
-    seed: Annotated[int, Field(ge=0)] = 0
+    seed: Annotated[int, Field(ge=0, le=2**64 - 1)] = 0
     initial: InitialConfig = InitialConfig()
     input: InputConfig | None = None
     run: RunConfig

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 from importlib import resources
 
-from sitl.autopilot.parameters import Parameters
+from sitl.autopilot.parameters import ParamError, Parameters
 from sitl.config.errors import ConfigError
 from sitl.config.loader import Scenario, load_vehicle
 from sitl.config.schema import HomeConfig, InitialConfig, SensorNoiseConfig, VehicleConfig
@@ -51,12 +51,25 @@ class RunSettings:
         if scenario is None:
             return cls(home=home or HomeConfig(), ground=True if ground is None else ground,
                        integrator=integrator or Integrator.RK4)
+        check_params(scenario)   # before anything is built: a bad table applies nothing
         cfg = scenario.config
         return cls(physics_dt_us=int(round(cfg.run.dt * 1e6)),
                    control_div=int(round((1.0 / cfg.run.dt) / cfg.run.control_rate)),
                    integrator=integrator or Integrator(cfg.run.integrator), noise=cfg.sensors,
                    home=home or cfg.home, seed=cfg.seed,
                    ground=cfg.run.ground if ground is None else ground)
+
+
+def check_params(scenario: Scenario) -> None:
+    """Every [params] entry is a known parameter within its range, or one ConfigError naming
+    the file and the key (the loader cannot know the autopilot's parameter table)."""
+    try:
+        Parameters(scenario.config.params)
+    except ParamError as exc:
+        name = next((n for n in scenario.config.params if str(exc).startswith(n)
+                     or repr(n) in str(exc)), None)
+        raise ConfigError(str(scenario.path), f"params.{name}" if name else "params",
+                          str(exc).removeprefix(f"{name}: ")) from None
 
 
 def default_vehicle() -> VehicleConfig:
