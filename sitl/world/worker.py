@@ -64,7 +64,7 @@ class WorkerClock:
         self._target_us = -1
         self._reported_us = -1
         self._seq = -1
-        self.counters = ChannelCounters("world")
+        self.counters = ChannelCounters("world-steps")
         self._lockstep = joined.mode == "lockstep"   # each step at most a period ahead
         self._done = session.declare_publisher(pr.done_key(world, joined.worker),
                                                express=True)

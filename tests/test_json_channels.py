@@ -1,0 +1,333 @@
+"""Fuzz every JSON channel of a hovering vehicle: 20 000 generated and mutated messages each on
+the Zenoh command key, the clock control port and the world protocol (Hypothesis, derandomized,
+plus seeded mutations: tests/channel_fuzz.py).  Afterwards every channel answers a
+well-formed request, the hover held within HOLD_TOL_M (the true position, from the Zenoh state
+stream), nothing raised, and each channel's counter report accounts for what it refused."""
+
+from __future__ import annotations
+
+import json
+import socket
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import zenoh
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import channel_fuzz as cf  # noqa: E402
+from channel_helpers import (  # noqa: E402
+    HOLD_TOL_M, blocking_publisher, hovering_vehicle, hovering_worker, paced,
+)
+
+# CPU-heavy or timing-sensitive: one xdist worker runs this group in turn
+pytestmark = pytest.mark.xdist_group("heavy")
+
+MESSAGES = 20_000
+ZENOH_RATE_PER_S = 4000
+WORLD_RATE_PER_S = 4000
+CONTROL_WINDOW = 48          # control requests in flight (their replies are read, not waited)
+
+
+@pytest.fixture(scope="module")
+def hover():
+    with hovering_vehicle() as h:
+        yield h
+    err = h.proc.stderr.read()
+    assert "Traceback" not in err, err
+
+
+@pytest.fixture(scope="module")
+def worker():
+    with hovering_worker() as h:
+        yield h
+    for proc in (h.proc, h.coordinator):
+        err = proc.stderr.read()
+        assert "Traceback" not in err, err
+
+
+def test_20k_fuzzed_zenoh_commands_while_hovering(hover):
+    messages = cf.corpus(cf.zenoh_messages, MESSAGES, avoid=cf.ZENOH_AVOID)
+    w = hover.w
+    pub = blocking_publisher(w.session, f"sitl/{hover.world}/vehicle/1/cmd")
+    t0 = hover.t_us()
+    wall = paced(messages, ZENOH_RATE_PER_S, pub.put)
+    pub.undeclare()
+    got = hover.report("zenoh", int(0.99 * MESSAGES))
+    # a well-formed command and a query are still answered; the flight is as it was
+    assert w.command(1, {"cmd": "mode", "mode": "AUTO.LOITER"})["accepted"]
+    assert w.get_json(f"sitl/{hover.world}/vehicle/1/params?name=MPC_XY_VEL_MAX") == \
+        [{"MPC_XY_VEL_MAX": 12.0}]
+    time.sleep(1.0)
+    deviation = hover.deviation_m(t0, hover.t_us())
+    status = w.status[-1]
+    refused = got.get("bad", 0) + got.get("ref", 0)
+    print(f"\nzenoh commands: {MESSAGES} in {wall:.1f} s; counters {got}; refused {refused}; "
+          f"hold deviation {deviation:.3f} m")
+    assert MESSAGES <= got["rx"] <= MESSAGES + 10   # every message counted (and arm, takeoff)
+    assert refused > 0.8 * MESSAGES and got.get("bad", 0) > 0.1 * MESSAGES
+    assert "err" not in got and got.get("drop", 0) < 0.05 * MESSAGES
+    assert deviation < HOLD_TOL_M
+    assert status["armed"] and status["mode"] == "AUTO.LOITER"
+
+
+def _windowed(port: int, messages: list[bytes], window: int) -> tuple[int, int, float]:
+    """Send every datagram, at most `window` of them awaiting a reply (a reply not there
+    within 0.2 s counts as lost); returns (sent, replies, seconds)."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.settimeout(0.2)
+    sent = replies = lost = 0
+    start = time.monotonic()
+    for data in messages:
+        if sent - replies - lost >= window:
+            try:
+                sock.recv(65535)
+                replies += 1
+            except socket.timeout:
+                lost += 1
+        sock.sendto(data, ("127.0.0.1", port))
+        sent += 1
+    while replies + lost < sent:
+        try:
+            sock.recv(65535)
+            replies += 1
+        except socket.timeout:
+            break
+    sock.close()
+    return sent, replies, time.monotonic() - start
+
+
+def test_20k_fuzzed_control_requests_while_hovering(hover):
+    messages = cf.corpus(cf.clock_messages, MESSAGES, avoid=cf.CLOCK_AVOID)
+    c = hover.control()
+    before = c.status()
+    t0 = hover.t_us()
+    sent, replies, wall = _windowed(hover.control_port, messages, CONTROL_WINDOW)
+    after = c.status()              # the next good request is answered
+    got = hover.report("control", before["bad_requests"] + before["refused"] + MESSAGES // 2)
+    time.sleep(1.0)
+    deviation = hover.deviation_m(t0, hover.t_us())
+    c.close()
+    refused = after["bad_requests"] + after["refused"] - before["bad_requests"] - \
+        before["refused"]
+    print(f"\ncontrol port: {sent} in {wall:.1f} s, {replies} replies; report {got}; "
+          f"refused {refused} (bad {after['bad_requests']}, ref {after['refused']}); hold "
+          f"deviation {deviation:.3f} m")
+    assert replies > 0.95 * sent              # every request answered (UDP may lose a few)
+    assert refused > 0.7 * MESSAGES
+    assert "err" not in got
+    for key in ("mode", "paused", "speed_factor"):   # nothing refused touched the clock
+        assert after[key] == before[key], (key, before[key], after[key])
+    assert after["t_us"] > before["t_us"]
+    assert deviation < HOLD_TOL_M
+
+
+def _world_sender(hover, wid: str):
+    """send((where, what)) for the world protocol: puts on clock/step and clock/done/<w>,
+    gets on join and info; counts what was sent and the replies by kind."""
+    s, world = hover.w.session, hover.world
+    step = blocking_publisher(s, f"sitl/{world}/clock/step")
+    done = [blocking_publisher(s, f"sitl/{world}/clock/done/{x}") for x in (wid, "ghost")]
+    counts = {"step": 0, "done": 0, "join": 0, "info": 0, "unsendable": 0,
+              "join_ok": 0, "join_error": 0, "info_ok": 0, "no_answer": 0}
+
+    def on_reply(where: str):
+        def count(reply) -> None:
+            if reply.ok is None:
+                counts["no_answer"] += 1
+            else:
+                body = json.loads(reply.ok.payload.to_bytes())
+                counts[f"{where}_{'error' if 'error' in body else 'ok'}"] += 1
+        return count
+
+    def send(message) -> None:
+        where, what = message
+        try:
+            if where == "step":
+                step.put(what)
+            elif where == "done":
+                done[counts["done"] % 2].put(what)
+            else:
+                s.get(f"sitl/{world}/{where}?count={what[0]};worker={what[1]}",
+                      on_reply(where), timeout=10.0,
+                      congestion_control=zenoh.CongestionControl.BLOCK)
+        except zenoh.ZError:   # not even a valid selector: never left this process
+            counts["unsendable"] += 1
+            return
+        counts[where] += 1
+
+    def answered() -> int:
+        return counts["join_ok"] + counts["join_error"] + counts["info_ok"] + \
+            counts["no_answer"]
+
+    def close() -> None:
+        for p in (step, *done):
+            p.undeclare()
+        hover.w.wait(lambda: answered() >= counts["join"] + counts["info"], 15,
+                     "every join and info query answered")
+    return send, close, counts
+
+
+def test_20k_fuzzed_world_messages_while_hovering(worker):
+    messages = cf.corpus(cf.world_messages, MESSAGES)
+    w = worker.w
+    info = w.get_json(f"sitl/{worker.world}/info")[0]
+    (wid,) = info["workers"]
+    t0 = worker.t_us()
+    send, close, counts = _world_sender(worker, wid)
+    wall = paced(messages, WORLD_RATE_PER_S, send)
+    close()
+    coordinator = worker.report("world", MESSAGES // 4)
+    steps = worker.report("world-steps", 0)
+    # the world still answers and goes on: info, a good join, the worker's clock
+    after = w.get_json(f"sitl/{worker.world}/info")[0]
+    joined = w.get_json(f"sitl/{worker.world}/join?count=2;worker=late")[0]
+    t_before = worker.t_us()
+    w.wait(lambda: worker.t_us() > t_before + 1_000_000, 20, "world time going on")
+    deviation = worker.deviation_m(t0, worker.t_us())
+    refused = sum(r.get(k, 0) for r in (coordinator, steps) for k in ("bad", "ref"))
+    print(f"\nworld protocol: {len(messages)} in {wall:.1f} s; sent and answered {counts}; "
+          f"coordinator {coordinator}; worker {steps}; refused {refused}; hold deviation "
+          f"{deviation:.3f} m")
+    assert list(after["workers"]) == [wid] and after["workers"][wid]["vehicles"] == [1, 1]
+    assert joined["instance"] >= 1 and joined["worker"] == "late"
+    assert counts["no_answer"] == 0 and counts["info_ok"] == counts["info"]
+    assert counts["join_error"] > 0.5 * counts["join"]          # refused, with the reason
+    assert coordinator["rx"] >= counts["join"] + counts["info"] + counts["done"]
+    assert refused > 0.5 * MESSAGES
+    assert "err" not in coordinator and "err" not in steps
+    assert deviation < HOLD_TOL_M
+    assert w.status[-1]["armed"] and w.status[-1]["mode"] == "AUTO.LOITER"
+
+
+# ------------------------------------------------------------ hostile values, field by field
+COMMAND_BASES = {"setpoint": {"cmd": "setpoint", "vel": [0.0, 0.0, 0.0]}}   # else: just cmd
+
+
+def _hostile_commands() -> list[tuple[bytes, str | None]]:
+    """(payload, its id) for every field of every command x every wrong value; the id is
+    None where no reply can carry it (the id is the bad field, or the payload is refused
+    whole: beyond 4 KiB, or nested deeper than a command's lists)."""
+    out = []
+    for name, fields in cf.COMMAND_FIELDS.items():
+        for key in (*fields, "cmd", "id"):
+            for k, value in enumerate(cf.WRONG[cf.COMMAND_FIELD_TYPES[key]]):
+                req_id = None if key == "id" else f"h-{name}-{key}-{k}"
+                base = {**COMMAND_BASES.get(name, {"cmd": name})}
+                if req_id is not None:
+                    base["id"] = req_id
+                payload = cf.with_field(base, key, value)
+                readable = len(payload) <= 4096 and value.count("[") + value.count("{") <= 1
+                out.append((payload, req_id if readable else None))
+    return out
+
+
+def _hostile_clock_requests() -> list[bytes]:
+    out = []
+    for op, fields in cf.CLOCK_OPS.items():
+        for key in (*fields, "op", "id"):
+            for k, value in enumerate(cf.WRONG[cf.CLOCK_FIELD_TYPES[key]]):
+                out.append(cf.with_field({"op": op, "id": k}, key, value))
+    return out
+
+
+def _udp_replies(port: int, requests: list[bytes]) -> list[dict]:
+    """One reply per request, in turn; a request too big for a datagram is sent cut to the
+    largest datagram UDP carries (65 507 bytes), after checking it cannot be sent whole."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.settimeout(10.0)
+    replies = []
+    for data in requests:
+        if len(data) > 65507:
+            with pytest.raises(OSError):
+                sock.sendto(data, ("127.0.0.1", port))
+            data = data[:65506] + b"}"
+        sock.sendto(data, ("127.0.0.1", port))
+        replies.append(json.loads(sock.recv(65535)))
+    sock.close()
+    return replies
+
+
+def test_hostile_values_in_every_field_are_refused_and_change_nothing(hover):
+    w, world = hover.w, hover.world
+    params_before = w.get_json(f"sitl/{world}/vehicle/1/params")[0]
+    c = hover.control()
+    clock_before, status_before, t0 = c.status(), w.status[-1], hover.t_us()
+    # Zenoh commands: every one acked as refused, by its id where it could be read
+    commands = _hostile_commands()
+    n0 = len(w.acks)
+    pub = blocking_publisher(w.session, f"sitl/{world}/vehicle/1/cmd")   # none dropped
+    for payload, _ in commands:
+        pub.put(payload)
+    pub.undeclare()
+    w.wait(lambda: len(w.acks) - n0 >= len(commands), 60, "an ack for every hostile command")
+    acks = w.acks[n0:]
+    by_id = {a["id"]: a for a in acks}
+    assert len(acks) == len(commands) and not any(a["accepted"] for a in acks)
+    readable = [req_id for _, req_id in commands if req_id is not None]
+    assert len(readable) > 0.6 * len(commands)
+    for req_id in readable:
+        assert by_id[req_id]["reason"], req_id
+    # Zenoh queries: a hostile parameter name gets an error reply
+    for name in (cf.HUGE, "NaN", "[[[[", "MPC_XY_VEL_MAX*", "mpc_xy_vel_max", "MPC_XY_VEL_MAX_AND_MORE", "x" * 100_000):
+        assert "error" in w.get_json(f"sitl/{world}/vehicle/1/params?name={name}")[0]
+    # the control port: every request answered "ok": false with an error
+    requests = _hostile_clock_requests()
+    replies = _udp_replies(hover.control_port, requests)
+    assert all(r["ok"] is False and r["error"] for r in replies)
+    # the next good requests are answered; nothing that was refused changed anything
+    clock_after = c.status()
+    assert clock_after["refused"] + clock_after["bad_requests"] - clock_before["refused"] - \
+        clock_before["bad_requests"] == len(requests)
+    assert w.command(1, {"cmd": "mode", "mode": "AUTO.LOITER"})["accepted"]
+    assert w.get_json(f"sitl/{world}/vehicle/1/params")[0] == params_before
+    for key in ("mode", "paused", "speed_factor"):
+        assert clock_after[key] == clock_before[key]
+    status = w.status[-1]
+    for key in ("armed", "mode", "landed"):
+        assert status[key] == status_before[key]
+    time.sleep(0.5)
+    assert hover.deviation_m(t0, hover.t_us()) < HOLD_TOL_M
+    print(f"\nhostile values: {len(commands)} Zenoh commands and {len(requests)} control "
+          "requests refused, one by one")
+    c.close()
+
+
+def test_hostile_world_messages_are_refused_and_the_world_goes_on(worker):
+    w, world = worker.w, worker.world
+    info = w.get_json(f"sitl/{world}/info")[0]
+    (wid,) = info["workers"]
+    t0 = worker.t_us()
+    steps0 = worker.counts("world-steps")
+    coord0 = worker.counts("world")
+    payloads = [cf.with_field({"seq": 4, "t_us": 20_000}, key, value)
+                for key in ("seq", "t_us") for value in cf.WRONG["count"]]
+    payloads += [b"\xff\xfe", cf.DEEP.encode(), cf.BIG.encode(), b"NaN", cf.HUGE.encode()]
+    step = blocking_publisher(w.session, f"sitl/{world}/clock/step")
+    done = blocking_publisher(w.session, f"sitl/{world}/clock/done/{wid}")
+    for data in payloads:
+        step.put(data)
+        done.put(data)
+    step.undeclare()
+    done.undeclare()
+    joins = [(count, "ok") for count in (cf.HUGE, "NaN", "-1", "0", "256", "true", "1.5",
+                                         "[1]", "x" * 100_000)]
+    joins += [("1", worker_id) for worker_id in ("x" * 33, "a b", "Ω", "x" * 100_000)]
+    for count, worker_id in joins:
+        reply = w.get_json(f"sitl/{world}/join?count={count};worker={worker_id}")
+        assert reply and "error" in reply[0], (count[:20], worker_id[:20], reply)
+    steps = worker.report("world-steps", 0)
+    coord = worker.report("world", 0)
+    refused = {name: sum(now.get(k, 0) - then.get(k, 0) for k in ("bad", "ref"))
+               for name, now, then in (("steps", steps, steps0), ("world", coord, coord0))}
+    assert refused["steps"] == len(payloads)
+    assert refused["world"] == len(payloads) + len(joins)
+    after = w.get_json(f"sitl/{world}/info")[0]
+    assert after["workers"] == {wid: {**info["workers"][wid], "t_us": after["workers"][wid]
+                                      ["t_us"]}}
+    t1 = worker.t_us()
+    w.wait(lambda: worker.t_us() > t1 + 1_000_000, 20, "world time going on")
+    assert worker.deviation_m(t0, worker.t_us()) < HOLD_TOL_M
+    print(f"\nhostile world messages: {2 * len(payloads)} clock messages and {len(joins)} "
+          f"joins refused ({refused})")
