@@ -39,6 +39,7 @@ class Hover:
     control_port: int | None
     vid: int = 1
     coordinator: subprocess.Popen | None = None   # a world's `sitl world`
+    mavlink: str | None = None                     # pymavlink's address of the GCS link
 
     def control(self) -> ControlClient:
         assert self.control_port is not None
@@ -132,7 +133,7 @@ def hovering_vehicle(*extra: str, speed_factor: float = 4.0) -> Iterator[Hover]:
                       speed_factor=speed_factor) as v:
         w = Watcher(ep, world)
         try:
-            hover = Hover(v.proc, w, world, ep, port)
+            hover = Hover(v.proc, w, world, ep, port, mavlink=v.pymavlink_address)
             hover.hold()
             yield hover
         finally:

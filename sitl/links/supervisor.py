@@ -29,8 +29,9 @@ def test_hooks_enabled() -> bool:
     return os.environ.get(TEST_HOOKS_ENV) == "1"
 
 
-class KilledOnPurpose(Exception):
-    """Raised inside a supervised thread by `Supervisor.kill` (a test hook)."""
+class KilledOnPurpose(BaseException):
+    """Raised inside a supervised thread by `Supervisor.kill` (a test hook); a BaseException,
+    like SystemExit, so that no `except Exception` on the way can keep the thread alive."""
 
 
 def _stderr(text: str) -> None:
@@ -84,7 +85,8 @@ class Supervisor:
             job.body()
             job.error = "it returned"
         except BaseException as exc:  # noqa: BLE001 - whatever ended it, it runs again
-            job.error = f"{type(exc).__name__}: {exc}"[:120]
+            job.error = (f"{type(exc).__name__}: {exc}" if str(exc) else
+                         type(exc).__name__)[:120]
             if not job.traced and not isinstance(exc, KilledOnPurpose):
                 job.traced = True   # the first time in full; the restarts say how often since
                 _stderr(f"thread {job.name} died:")
@@ -116,7 +118,7 @@ class Supervisor:
         text = f"Thread {job.name} restarted ({job.error})"
         _stderr(f"{text}; restart {job.restarts}")
         if self._say is not None:
-            self._say(text[:50])
+            self._say(text)   # (a STATUSTEXT carries its first 50 characters)
 
     # --------------------------------------------------------------------------- reads
     def restarts(self, name: str) -> int:
