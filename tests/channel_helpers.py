@@ -5,6 +5,7 @@ replies, and the checks made afterwards (the hover held, the channels' counter r
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import signal
@@ -189,3 +190,75 @@ def udp_sender(port: int) -> tuple[socket.socket, Callable[[bytes], None]]:
 def blocking_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
     """Every put arrives (no congestion drop), so every message is accounted for."""
     return session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
+
+
+def windowed_udp(port: int, messages: list[bytes], window: int) -> tuple[int, int, float]:
+    """Send every datagram, at most `window` of them awaiting a reply (a reply not there
+    within 0.2 s counts as lost); returns (sent, replies, seconds)."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.settimeout(0.2)
+    sent = replies = lost = 0
+    start = time.monotonic()
+    for data in messages:
+        if sent - replies - lost >= window:
+            try:
+                sock.recv(65535)
+                replies += 1
+            except socket.timeout:
+                lost += 1
+        sock.sendto(data, ("127.0.0.1", port))
+        sent += 1
+    while replies + lost < sent:
+        try:
+            sock.recv(65535)
+            replies += 1
+        except socket.timeout:
+            break
+    sock.close()
+    return sent, replies, time.monotonic() - start
+
+
+def world_sender(hover, wid: str):
+    """send((where, what)) for the world protocol: puts on clock/step and clock/done/<w>,
+    gets on join and info; counts what was sent and the replies by kind."""
+    s, world = hover.w.session, hover.world
+    step = blocking_publisher(s, f"sitl/{world}/clock/step")
+    done = [blocking_publisher(s, f"sitl/{world}/clock/done/{x}") for x in (wid, "ghost")]
+    counts = {"step": 0, "done": 0, "join": 0, "info": 0, "unsendable": 0,
+              "join_ok": 0, "join_error": 0, "info_ok": 0, "no_answer": 0}
+
+    def on_reply(where: str):
+        def count(reply) -> None:
+            if reply.ok is None:
+                counts["no_answer"] += 1
+            else:
+                body = json.loads(reply.ok.payload.to_bytes())
+                counts[f"{where}_{'error' if 'error' in body else 'ok'}"] += 1
+        return count
+
+    def send(message) -> None:
+        where, what = message
+        try:
+            if where == "step":
+                step.put(what)
+            elif where == "done":
+                done[counts["done"] % 2].put(what)
+            else:
+                s.get(f"sitl/{world}/{where}?count={what[0]};worker={what[1]}",
+                      on_reply(where), timeout=10.0,
+                      congestion_control=zenoh.CongestionControl.BLOCK)
+        except zenoh.ZError:   # not even a valid selector: never left this process
+            counts["unsendable"] += 1
+            return
+        counts[where] += 1
+
+    def answered() -> int:
+        return counts["join_ok"] + counts["join_error"] + counts["info_ok"] + \
+            counts["no_answer"]
+
+    def close() -> None:
+        for p in (step, *done):
+            p.undeclare()
+        hover.w.wait(lambda: answered() >= counts["join"] + counts["info"], 15,
+                     "every join and info query answered")
+    return send, close, counts

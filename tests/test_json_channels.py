@@ -13,12 +13,12 @@ import time
 from pathlib import Path
 
 import pytest
-import zenoh
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import channel_fuzz as cf  # noqa: E402
 from channel_helpers import (  # noqa: E402
-    HOLD_TOL_M, blocking_publisher, hovering_vehicle, hovering_worker, paced,
+    HOLD_TOL_M, blocking_publisher, hovering_vehicle, hovering_worker, paced, windowed_udp,
+    world_sender,
 )
 
 # CPU-heavy or timing-sensitive: one xdist worker runs this group in turn
@@ -72,38 +72,12 @@ def test_20k_fuzzed_zenoh_commands_while_hovering(hover):
     assert status["armed"] and status["mode"] == "AUTO.LOITER"
 
 
-def _windowed(port: int, messages: list[bytes], window: int) -> tuple[int, int, float]:
-    """Send every datagram, at most `window` of them awaiting a reply (a reply not there
-    within 0.2 s counts as lost); returns (sent, replies, seconds)."""
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.settimeout(0.2)
-    sent = replies = lost = 0
-    start = time.monotonic()
-    for data in messages:
-        if sent - replies - lost >= window:
-            try:
-                sock.recv(65535)
-                replies += 1
-            except socket.timeout:
-                lost += 1
-        sock.sendto(data, ("127.0.0.1", port))
-        sent += 1
-    while replies + lost < sent:
-        try:
-            sock.recv(65535)
-            replies += 1
-        except socket.timeout:
-            break
-    sock.close()
-    return sent, replies, time.monotonic() - start
-
-
 def test_20k_fuzzed_control_requests_while_hovering(hover):
     messages = cf.corpus(cf.clock_messages, MESSAGES, avoid=cf.CLOCK_AVOID)
     c = hover.control()
     before = c.status()
     t0 = hover.t_us()
-    sent, replies, wall = _windowed(hover.control_port, messages, CONTROL_WINDOW)
+    sent, replies, wall = windowed_udp(hover.control_port, messages, CONTROL_WINDOW)
     after = c.status()              # the next good request is answered
     got = hover.report("control", before["bad_requests"] + before["refused"] + MESSAGES // 2)
     time.sleep(1.0)
@@ -123,59 +97,13 @@ def test_20k_fuzzed_control_requests_while_hovering(hover):
     assert deviation < HOLD_TOL_M
 
 
-def _world_sender(hover, wid: str):
-    """send((where, what)) for the world protocol: puts on clock/step and clock/done/<w>,
-    gets on join and info; counts what was sent and the replies by kind."""
-    s, world = hover.w.session, hover.world
-    step = blocking_publisher(s, f"sitl/{world}/clock/step")
-    done = [blocking_publisher(s, f"sitl/{world}/clock/done/{x}") for x in (wid, "ghost")]
-    counts = {"step": 0, "done": 0, "join": 0, "info": 0, "unsendable": 0,
-              "join_ok": 0, "join_error": 0, "info_ok": 0, "no_answer": 0}
-
-    def on_reply(where: str):
-        def count(reply) -> None:
-            if reply.ok is None:
-                counts["no_answer"] += 1
-            else:
-                body = json.loads(reply.ok.payload.to_bytes())
-                counts[f"{where}_{'error' if 'error' in body else 'ok'}"] += 1
-        return count
-
-    def send(message) -> None:
-        where, what = message
-        try:
-            if where == "step":
-                step.put(what)
-            elif where == "done":
-                done[counts["done"] % 2].put(what)
-            else:
-                s.get(f"sitl/{world}/{where}?count={what[0]};worker={what[1]}",
-                      on_reply(where), timeout=10.0,
-                      congestion_control=zenoh.CongestionControl.BLOCK)
-        except zenoh.ZError:   # not even a valid selector: never left this process
-            counts["unsendable"] += 1
-            return
-        counts[where] += 1
-
-    def answered() -> int:
-        return counts["join_ok"] + counts["join_error"] + counts["info_ok"] + \
-            counts["no_answer"]
-
-    def close() -> None:
-        for p in (step, *done):
-            p.undeclare()
-        hover.w.wait(lambda: answered() >= counts["join"] + counts["info"], 15,
-                     "every join and info query answered")
-    return send, close, counts
-
-
 def test_20k_fuzzed_world_messages_while_hovering(worker):
     messages = cf.corpus(cf.world_messages, MESSAGES)
     w = worker.w
     info = w.get_json(f"sitl/{worker.world}/info")[0]
     (wid,) = info["workers"]
     t0 = worker.t_us()
-    send, close, counts = _world_sender(worker, wid)
+    send, close, counts = world_sender(worker, wid)
     wall = paced(messages, WORLD_RATE_PER_S, send)
     close()
     coordinator = worker.report("world", MESSAGES // 4)
