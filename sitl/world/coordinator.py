@@ -102,7 +102,8 @@ class Coordinator:
         query.reply(query.key_expr, json.dumps(body))
 
     def _on_done(self, sample: zenoh.Sample) -> None:
-        """A worker reached a step: counted only from a member, for a step asked for."""
+        """A worker reached a step: heard only from a member, and never beyond the step asked
+        for (a worker ahead of it is done with it, no more)."""
         self.counters.count("rx")
         wid = str(sample.key_expr).rsplit("/", 1)[-1]
         try:
@@ -110,8 +111,7 @@ class Coordinator:
             with self._cv:
                 if wid not in self.members:
                     raise Refused(f"{wid[:32]!r} is not a worker of this world")
-                if t_us > self.t_us + self.control_dt_us:
-                    raise Refused(f"t_us {t_us}: no such step asked for yet")
+                t_us = min(t_us, self.t_us + self.control_dt_us)
                 self.reached[wid] = max(t_us, self.reached.get(wid, -1))
                 self._cv.notify_all()
         except Refused as exc:
