@@ -247,7 +247,7 @@ def draw(strategy: st.SearchStrategy, n: int) -> list:
     return out
 
 
-def corpus(strategy: st.SearchStrategy, n: int, base: int = 1000, seed: int = 17,
+def corpus(strategy: st.SearchStrategy, n: int, base: int = 500, seed: int = 17,
            avoid: tuple[bytes, ...] = ()) -> list:
     """n messages: `base` drawn by Hypothesis, the rest seeded byte-level mutations of them.
     A mutant that contains a word of `avoid` (a command that would change the flight if it

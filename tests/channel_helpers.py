@@ -20,7 +20,6 @@ from dataclasses import dataclass
 import zenoh
 
 from live_vehicle import ROOT, free_udp_ports, live_vehicle
-from sitl.links.channels import REPORT_PERIOD_S
 from sitl.links.control import ControlClient
 from zenoh_helpers import Watcher, free_tcp_port
 
@@ -59,13 +58,6 @@ class Hover:
         assert all(math.isfinite(v) for s in window for v in s.pos_ned_m)
         return max(math.dist(ref, s.pos_ned_m) for s in window)
 
-    def counts(self, channel: str) -> dict:
-        """The channel's counters as last reported ({} before its first refusal)."""
-        try:
-            return self.report(channel, 0, timeout_s=0.05)
-        except AssertionError:
-            return {}
-
     def report(self, channel: str, at_least_rx: int, timeout_s: float = 15.0) -> dict:
         """The last counter report of a channel (a notice of the vehicle, a world event)
         once its rx reached at_least_rx."""
@@ -80,9 +72,20 @@ class Hover:
                     found = {"rx": int(m.group(2)),
                              **{k: int(v) for k, v in zip(words[::2], words[1::2])}}
             return found
-        self.w.wait(latest, timeout_s, f"a {channel} report with rx >= {at_least_rx}")
-        time.sleep(REPORT_PERIOD_S + 0.5)   # and the one after it, if counts still changed
-        return latest()
+        return self.w.wait(latest, timeout_s, f"a {channel} report with rx >= {at_least_rx}")
+
+    def inputs(self, channel: str, until: Callable[[dict], bool] = lambda c: True,
+               timeout_s: float = 30.0) -> dict:
+        """A channel's counters now, from `get .../info` (the vehicle's, or for "world" the
+        coordinator's), once until(counters) holds."""
+        key = f"sitl/{self.world}/info" if channel == "world" else \
+            f"sitl/{self.world}/vehicle/{self.vid}/info"
+
+        def now() -> dict | None:
+            got = self.w.get_json(key)
+            counts = got[0]["inputs"][channel] if got else None
+            return counts if counts is not None and until(counts) else None
+        return self.w.wait(now, timeout_s, f"{channel} counters")
 
     def hold(self, timeout_s: float = 60.0) -> None:
         """Arm and take off over Zenoh; return once holding still at 2.5 m."""

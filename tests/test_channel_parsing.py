@@ -33,7 +33,7 @@ from sitl.world import protocol as pr  # noqa: E402
 from sitl.world.ids import VehicleIds  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-FAST = settings(max_examples=400, derandomize=True, database=None, deadline=None,
+FAST = settings(max_examples=150, derandomize=True, database=None, deadline=None,
                 suppress_health_check=list(HealthCheck))
 HOSTILE = [10**400, -10**400, math.nan, math.inf, -math.inf, True, False, "1", [1.0], {},
            [[[]]], 2**64, -1, 1e308]

@@ -52,22 +52,24 @@ def test_20k_fuzzed_zenoh_commands_while_hovering(hover):
     w = hover.w
     pub = blocking_publisher(w.session, f"sitl/{hover.world}/vehicle/1/cmd")
     t0 = hover.t_us()
+    rx0 = hover.inputs("zenoh")["rx"]
     wall = paced(messages, ZENOH_RATE_PER_S, pub.put)
     pub.undeclare()
-    got = hover.report("zenoh", int(0.99 * MESSAGES))
+    got = hover.inputs("zenoh", lambda c: c["rx"] >= rx0 + MESSAGES)
+    said = hover.report("zenoh", int(0.9 * MESSAGES))       # the channel report says so too
     # a well-formed command and a query are still answered; the flight is as it was
     assert w.command(1, {"cmd": "mode", "mode": "AUTO.LOITER"})["accepted"]
     assert w.get_json(f"sitl/{hover.world}/vehicle/1/params?name=MPC_XY_VEL_MAX") == \
         [{"MPC_XY_VEL_MAX": 12.0}]
-    time.sleep(1.0)
+    time.sleep(0.5)
     deviation = hover.deviation_m(t0, hover.t_us())
     status = w.status[-1]
-    refused = got.get("bad", 0) + got.get("ref", 0)
+    refused = got["bad"] + got["ref"]
     print(f"\nzenoh commands: {MESSAGES} in {wall:.1f} s; counters {got}; refused {refused}; "
-          f"hold deviation {deviation:.3f} m")
-    assert MESSAGES <= got["rx"] <= MESSAGES + 10   # every message counted (and arm, takeoff)
-    assert refused > 0.8 * MESSAGES and got.get("bad", 0) > 0.1 * MESSAGES
-    assert "err" not in got and got.get("drop", 0) < 0.05 * MESSAGES
+          f"report {said}; hold deviation {deviation:.3f} m")
+    assert got["rx"] == rx0 + MESSAGES                 # every message counted
+    assert refused > 0.8 * MESSAGES and got["bad"] > 0.1 * MESSAGES and got["ref"] > 1000
+    assert got["err"] == 0 and got["drop"] < 0.05 * MESSAGES
     assert deviation < HOLD_TOL_M
     assert status["armed"] and status["mode"] == "AUTO.LOITER"
 
@@ -79,18 +81,19 @@ def test_20k_fuzzed_control_requests_while_hovering(hover):
     t0 = hover.t_us()
     sent, replies, wall = windowed_udp(hover.control_port, messages, CONTROL_WINDOW)
     after = c.status()              # the next good request is answered
-    got = hover.report("control", before["bad_requests"] + before["refused"] + MESSAGES // 2)
-    time.sleep(1.0)
+    got = hover.inputs("control")
+    said = hover.report("control", before["requests"] + MESSAGES // 2)
+    time.sleep(0.5)
     deviation = hover.deviation_m(t0, hover.t_us())
     c.close()
     refused = after["bad_requests"] + after["refused"] - before["bad_requests"] - \
         before["refused"]
-    print(f"\ncontrol port: {sent} in {wall:.1f} s, {replies} replies; report {got}; "
-          f"refused {refused} (bad {after['bad_requests']}, ref {after['refused']}); hold "
-          f"deviation {deviation:.3f} m")
+    print(f"\ncontrol port: {sent} in {wall:.1f} s, {replies} replies; counters {got}; "
+          f"refused {refused}; report {said}; hold deviation {deviation:.3f} m")
     assert replies > 0.95 * sent              # every request answered (UDP may lose a few)
+    assert after["requests"] - before["requests"] >= replies   # each one answered, counted
     assert refused > 0.7 * MESSAGES
-    assert "err" not in got
+    assert got["err"] == 0
     for key in ("mode", "paused", "speed_factor"):   # nothing refused touched the clock
         assert after[key] == before[key], (key, before[key], after[key])
     assert after["t_us"] > before["t_us"]
@@ -106,8 +109,9 @@ def test_20k_fuzzed_world_messages_while_hovering(worker):
     send, close, counts = world_sender(worker, wid)
     wall = paced(messages, WORLD_RATE_PER_S, send)
     close()
-    coordinator = worker.report("world", MESSAGES // 4)
-    steps = worker.report("world-steps", 0)
+    coordinator = worker.inputs("world")
+    steps = worker.inputs("world-steps")
+    said = [worker.report(ch, 1000)["rx"] for ch in ("world", "world-steps")]   # reported too
     # the world still answers and goes on: info, a good join, the worker's clock
     after = w.get_json(f"sitl/{worker.world}/info")[0]
     joined = w.get_json(f"sitl/{worker.world}/join?count=2;worker=late")[0]
@@ -116,15 +120,15 @@ def test_20k_fuzzed_world_messages_while_hovering(worker):
     deviation = worker.deviation_m(t0, worker.t_us())
     refused = sum(r.get(k, 0) for r in (coordinator, steps) for k in ("bad", "ref"))
     print(f"\nworld protocol: {len(messages)} in {wall:.1f} s; sent and answered {counts}; "
-          f"coordinator {coordinator}; worker {steps}; refused {refused}; hold deviation "
-          f"{deviation:.3f} m")
+          f"coordinator {coordinator}; worker {steps}; refused {refused}; reports at rx "
+          f"{said}; hold deviation {deviation:.3f} m")
     assert list(after["workers"]) == [wid] and after["workers"][wid]["vehicles"] == [1, 1]
     assert joined["instance"] >= 1 and joined["worker"] == "late"
     assert counts["no_answer"] == 0 and counts["info_ok"] == counts["info"]
     assert counts["join_error"] > 0.5 * counts["join"]          # refused, with the reason
     assert coordinator["rx"] >= counts["join"] + counts["info"] + counts["done"]
     assert refused > 0.5 * MESSAGES
-    assert "err" not in coordinator and "err" not in steps
+    assert coordinator["err"] == 0 and steps["err"] == 0
     assert deviation < HOLD_TOL_M
     assert w.status[-1]["armed"] and w.status[-1]["mode"] == "AUTO.LOITER"
 
@@ -227,8 +231,8 @@ def test_hostile_world_messages_are_refused_and_the_world_goes_on(worker):
     info = w.get_json(f"sitl/{world}/info")[0]
     (wid,) = info["workers"]
     t0 = worker.t_us()
-    steps0 = worker.counts("world-steps")
-    coord0 = worker.counts("world")
+    steps0 = worker.inputs("world-steps")
+    coord0 = worker.inputs("world")
     payloads = [cf.with_field({"seq": 4, "t_us": 20_000}, key, value)
                 for key in ("seq", "t_us") for value in cf.WRONG["count"]]
     payloads += [b"\xff\xfe", cf.DEEP.encode(), cf.BIG.encode(), b"NaN", cf.HUGE.encode()]
@@ -245,9 +249,11 @@ def test_hostile_world_messages_are_refused_and_the_world_goes_on(worker):
     for count, worker_id in joins:
         reply = w.get_json(f"sitl/{world}/join?count={count};worker={worker_id}")
         assert reply and "error" in reply[0], (count[:20], worker_id[:20], reply)
-    steps = worker.report("world-steps", 0)
-    coord = worker.report("world", 0)
-    refused = {name: sum(now.get(k, 0) - then.get(k, 0) for k in ("bad", "ref"))
+    steps = worker.inputs("world-steps", lambda c: c["bad"] + c["ref"] >=
+                          steps0["bad"] + steps0["ref"] + len(payloads))
+    coord = worker.inputs("world", lambda c: c["bad"] + c["ref"] >=
+                          coord0["bad"] + coord0["ref"] + len(payloads) + len(joins))
+    refused = {name: sum(now[k] - then[k] for k in ("bad", "ref"))
                for name, now, then in (("steps", steps, steps0), ("world", coord, coord0))}
     assert refused["steps"] == len(payloads)
     assert refused["world"] == len(payloads) + len(joins)

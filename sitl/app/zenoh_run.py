@@ -119,6 +119,7 @@ class ZenohRun:
         self.bus = VehicleBus(self.session, self.world, runtime.engine, ids, rate_hz)
         self.bus.attach(publish_now=self.joined is None)
         runtime.channels.add(self.bus.counters)   # in the vehicles' channel report
+        self.bus.inputs = runtime.channels.channels   # (and in `get .../info`, all of them)
         runtime.world = self.bus.world_view   # other vehicles' states, by id
         lines = [f"sitl: zenoh world {self.world}: vehicles {ids[0]}..{ids[-1]} on "
                  f"sitl/{self.world}/vehicle/<id>/state at "

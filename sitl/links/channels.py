@@ -66,24 +66,20 @@ class ChannelReport:
     def __init__(self, ports: Sequence[_Port], period_s: float = REPORT_PERIOD_S) -> None:
         self._ports = ports
         self._period_s = period_s
-        self._channels: list[ChannelCounters] = []
+        self.channels: list[ChannelCounters] = []   # (live: readers see later additions)
         self._told: dict[str, tuple[int, ...]] = {}
         self._last_wall_s = 0.0
 
     def add(self, counters: ChannelCounters) -> ChannelCounters:
-        self._channels.append(counters)
+        self.channels.append(counters)
         return counters
-
-    @property
-    def channels(self) -> list[ChannelCounters]:
-        return list(self._channels)
 
     def __call__(self, sim: Any = None) -> None:
         now = time.monotonic()
         if now - self._last_wall_s < self._period_s:
             return
         self._last_wall_s = now
-        for ch in self._channels:
+        for ch in list(self.channels):
             c = ch.snapshot()
             refused = tuple(c[kind] for kind in REPORTED)
             if refused != self._told.get(ch.name, (0,) * len(REPORTED)):

@@ -102,7 +102,8 @@ class ControlServer:
         if error is not None:
             reply["error"] = error
         reply.update(self.clock.status())
-        reply["bad_requests"] = self.counters["bad"]   # not parsed at all, so far
+        reply["requests"] = self.counters["rx"]        # every datagram, so far
+        reply["bad_requests"] = self.counters["bad"]   # not parsed at all
         reply["refused"] = self.counters["ref"]        # parsed, refused for their content
         if req_id is not None:
             reply["id"] = req_id

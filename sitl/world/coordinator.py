@@ -98,7 +98,8 @@ class Coordinator:
                     "mode": "lockstep" if self.lockstep else "real_time",
                     "control_dt_us": self.control_dt_us,
                     "workers": {w: {"vehicles": list(self.ids.of(w) or (0, 0)),
-                                    "t_us": self.reached.get(w)} for w in self.members}}
+                                    "t_us": self.reached.get(w)} for w in self.members},
+                    "inputs": {self.counters.name: self.counters.snapshot()}}
         query.reply(query.key_expr, json.dumps(body))
 
     def _on_done(self, sample: zenoh.Sample) -> None:

@@ -6,7 +6,8 @@ typed parsing: every message from the bus is checked here before it is used.
     put  sitl/<W>/clock/done/<worker>    {"seq", "t_us"}: this worker's vehicles are at t_us
     liveliness sitl/<W>/alive/worker/<worker>   while the worker runs
     put  sitl/<W>/event                  {"t_us", "severity", "text"} (membership changes)
-    get  sitl/<W>/info                   -> {"world", "t_us", "mode", "workers", "steps"}
+    get  sitl/<W>/info                   -> {"world", "t_us", "mode", "workers", "steps",
+                                             "inputs": {"world": counters}}
 
 The world clock starts at 0 and steps by control_dt_us: step request `seq` always asks for
 t_us = (seq + 1) * control_dt_us.  A step that breaks this, a count outside 1..MAX_JOIN_COUNT,

@@ -84,6 +84,7 @@ class VehicleBus:
                              for v in self.ids]
         self._notices = [port.notices() for port in self.ports]
         self.counters = ChannelCounters("zenoh")   # commands and queries
+        self.inputs: list[ChannelCounters] = [self.counters]   # in `info`: every channel's
         self.commands = CommandHandler(engine.ports, self._ack, self.inbox, self.counters)
         self._lock = threading.Lock()
         c = self.counters
@@ -175,7 +176,8 @@ class VehicleBus:
                 "control_dt_us": sim.control_dt_us, "state_layout_version": codec.VERSION,
                 "state_rate_hz": 1e6 / (self.states.every_steps * sim.physics_dt_us),
                 "origin": {"lat_deg": lat, "lon_deg": lon, "alt_amsl_m": alt},
-                "t_us": sim.t_us, **self.extra_info}))
+                "t_us": sim.t_us, **self.extra_info,
+                "inputs": {ch.name: ch.snapshot() for ch in list(self.inputs)}}))
 
     def close(self) -> None:
         for d in self._decl:
