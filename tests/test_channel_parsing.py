@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import math
 import random
+import subprocess
 import sys
 from pathlib import Path
 
@@ -237,3 +238,26 @@ def test_files_too_big_not_utf8_deep_or_huge_are_one_line_each(tmp_path):
         _one_line(err.value)
         assert str(err.value).startswith(str(path)), err.value
     assert "'mass'" in str(pytest.raises(ConfigError, load_vehicle, tmp_path / "huge.toml").value)
+
+
+def test_a_bad_params_entry_refuses_the_whole_file_before_anything_is_built(tmp_path):
+    from sitl.api import Sim
+
+    vehicle = ROOT / "configs" / "vehicles" / "seed_x.toml"
+    path = tmp_path / "s.toml"
+    good = (f'vehicle = "{vehicle}"\n[run]\nduration = 0.1\n[[setpoints]]\nt = 0.0\n'
+            'kind = "arm"\n[params]\nMPC_XY_VEL_MAX = 4.0\n')
+    for bad, key in (("MPC_Z_VEL_MAX_UP = -5.0\n", "params.MPC_Z_VEL_MAX_UP"),
+                     ("NO_SUCH_PARAM = 1\n", "params.NO_SUCH_PARAM"),
+                     ("MPC_Z_VEL_MAX_UP = 1" + "0" * 400 + "\n", "params.MPC_Z_VEL_MAX_UP")):
+        path.write_text(good + bad)
+        with pytest.raises(ConfigError) as err:
+            Sim.from_scenario(path)
+        assert err.value.key == key and str(err.value).startswith(str(path)), err.value
+        _one_line(err.value)
+        proc = subprocess.run([sys.executable, "-m", "sitl", "simulate", str(path)],
+                              capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+        assert f"{path}: key '{key}'" in proc.stderr and "Traceback" not in proc.stderr
+    path.write_text(good)
+    assert Sim.from_scenario(path).vehicle(0).port.params["MPC_XY_VEL_MAX"] == 4.0
