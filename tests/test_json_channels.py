@@ -2,7 +2,12 @@
 the Zenoh command key, the clock control port and the world protocol (Hypothesis, derandomized,
 plus seeded mutations: tests/channel_fuzz.py).  Afterwards every channel answers a
 well-formed request, the hover held within HOLD_TOL_M (the true position, from the Zenoh state
-stream), nothing raised, and each channel's counter report accounts for what it refused."""
+stream), nothing raised, and each channel's counters account for what it refused.
+
+Then, field by field: every field of every request kind of each JSON channel gets integers of
+400 digits, NaN and Infinity, 100 000-deep nesting, a 2 MB string, wrong types: each one is
+refused with a reason, the channel answers the next good request, and nothing that was refused
+changed the vehicle (armed, mode, parameters, clock, position) or the world (its workers)."""
 
 from __future__ import annotations
 
