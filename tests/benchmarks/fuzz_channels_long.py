@@ -51,9 +51,11 @@ def zenoh_and_control(out: Figures, n: int) -> None:
         w = hover.w
         pub = blocking_publisher(w.session, f"sitl/{hover.world}/vehicle/1/cmd")
         t0 = hover.t_us()
+        rx0 = hover.inputs("zenoh")["rx"]
         wall = paced(zenoh_msgs, RATE_PER_S, pub.put)
         pub.undeclare()
-        got = hover.report("zenoh", int(0.99 * n), timeout_s=120)
+        got = hover.inputs("zenoh", lambda c: c["rx"] >= rx0 + n, timeout_s=120)
+        hover.report("zenoh", int(0.9 * n), timeout_s=30)   # and the report said so
         answered = w.command(1, {"cmd": "mode", "mode": "AUTO.LOITER"})["accepted"]
         out.add("zenoh: wall time", wall, "s")
         _channel(out, "zenoh", n, got, hover.deviation_m(t0, hover.t_us()), answered)
@@ -63,8 +65,8 @@ def zenoh_and_control(out: Figures, n: int) -> None:
         t0 = hover.t_us()
         sent, replies, wall = windowed_udp(hover.control_port, clock_msgs, 48)
         after = c.status()
-        got = hover.report("control", before["bad_requests"] + before["refused"] + n // 2,
-                           timeout_s=60)
+        got = hover.inputs("control")
+        hover.report("control", before["requests"] + n // 2, timeout_s=30)
         out.add("control: wall time", wall, "s")
         out.add("control: replies", replies)
         _channel(out, "control", sent, got, hover.deviation_m(t0, hover.t_us()),
@@ -81,8 +83,8 @@ def world(out: Figures, n: int) -> None:
         send, close, counts = world_sender(hover, wid)
         wall = paced(messages, RATE_PER_S, send)
         close()
-        coordinator = hover.report("world", n // 8, timeout_s=60)
-        steps = hover.report("world-steps", 0)
+        coordinator, steps = hover.inputs("world"), hover.inputs("world-steps")
+        hover.report("world", n // 8, timeout_s=30)
         info = w.get_json(f"sitl/{hover.world}/info")[0]
         answered = list(info["workers"]) == [wid]
         merged = {k: coordinator.get(k, 0) + steps.get(k, 0) for k in cf_kinds()}
