@@ -171,7 +171,8 @@ def _attach(args: argparse.Namespace, runtime: "Runtime", zen, lines: list[str],
             server = ControlServer(runtime.clock, args.bind, args.control_port)
         except OSError as exc:
             raise RunError(f"control port {args.control_port}: {exc}") from None
-        server.start()
+        server.start(runtime.supervisor)
+        runtime.channels.add(server.counters)
         closers.append(server.close)
         state = "paused until step/run_until" if args.lockstep else "pause/resume/step/mode"
         lines.append(f"sitl: control udp {server.local[0]}:{server.local[1]} "
