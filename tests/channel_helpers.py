@@ -40,6 +40,11 @@ class Hover:
     vid: int = 1
     coordinator: subprocess.Popen | None = None   # a world's `sitl world`
     mavlink: str | None = None                     # pymavlink's address of the GCS link
+    stderr_of: Callable[[], str] | None = None     # the live vehicle's drained stderr
+
+    def stderr(self) -> str:
+        """What the vehicle wrote on stderr (all of it once it has exited)."""
+        return self.stderr_of() if self.stderr_of is not None else self.proc.stderr.read()
 
     def control(self) -> ControlClient:
         assert self.control_port is not None
@@ -137,7 +142,8 @@ def hovering_vehicle(*extra: str, speed_factor: float = 4.0) -> Iterator[Hover]:
                       speed_factor=speed_factor) as v:
         w = Watcher(ep, world)
         try:
-            hover = Hover(v.proc, w, world, ep, port, mavlink=v.pymavlink_address)
+            hover = Hover(v.proc, w, world, ep, port, mavlink=v.pymavlink_address,
+                          stderr_of=lambda: v.stderr)
             hover.hold()
             yield hover
         finally:

@@ -39,7 +39,7 @@ CONTROL_WINDOW = 48          # control requests in flight (their replies are rea
 def hover():
     with hovering_vehicle() as h:
         yield h
-    err = h.proc.stderr.read()
+    err = h.stderr()
     assert "Traceback" not in err, err
 
 

@@ -76,7 +76,7 @@ def hover():
             yield h
     finally:
         os.environ.pop(TEST_HOOKS_ENV, None)
-    err = h.proc.stderr.read()   # the restarts told, and no traceback for a kill
+    err = h.stderr()   # the restarts told, and no traceback for a kill
     assert "Traceback" not in err, err
     assert "sitl: Thread control restarted (KilledOnPurpose: control killed on purpose); " \
         "restart 1" in err and "sitl: Thread network restarted (KilledOnPurpose)" in err, err
