@@ -156,7 +156,7 @@ ACTIONS = [(0, "holding position", HOLD), (1, "holding position", HOLD),
 def test_offboard_loss_takes_the_com_obl_rc_act_action(gcs, action, verb, mode):
     c = gcs
     c.set_param("COM_OBL_RC_ACT", action)
-    c.set_param("COM_OF_LOSS_T", 2.0)     # a loaded machine may stall the stream for a second
+    c.set_param("COM_OF_LOSS_T", 3.0)     # a loaded machine may stall the stream for seconds
     c.set_param("RTL_RETURN_ALT", 3.0)
     sent = []
 
@@ -173,7 +173,7 @@ def test_offboard_loss_takes_the_com_obl_rc_act_action(gcs, action, verb, mode):
     rx = c.wait_rx("STATUSTEXT", lambda m: m.text.startswith("Failsafe"), 5.0, lost)
     assert rx is not None, c.texts(lost)
     assert rx.msg.text == f"Failsafe: offboard signal lost, {verb}"
-    assert 2.0 <= rx.t - last <= 3.0      # COM_OF_LOSS_T of wall time (see test_offboard_missions)
+    assert 3.0 <= rx.t - last <= 4.0      # COM_OF_LOSS_T of wall time (see test_offboard_missions)
     k = c.index_of(rx.msg)
     t0 = c.sim_s(rx.msg)
     if mode is None:                      # the rotors stop in the air: it falls

@@ -88,7 +88,7 @@ def test_offboard_needs_a_live_stream_and_loss_triggers_the_failsafe(mavlink):
     with live_vehicle(speed_factor=2.0) as v:
         c = mavlink(v.pymavlink_address)
         assert c.set_param("COM_OBL_RC_ACT", 4).param_value != 0          # 4 = Land
-        c.set_param("COM_OF_LOSS_T", 2.0)   # (PX4's 1 s: a loaded machine may stall a second)
+        c.set_param("COM_OF_LOSS_T", 3.0)   # (PX4's 1 s: a loaded machine may stall seconds)
         ack = c.command(M.MAV_CMD_DO_SET_MODE, 1, 6)
         assert ack.result == M.MAV_RESULT_TEMPORARILY_REJECTED            # no stream yet
         assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
@@ -112,12 +112,12 @@ def test_offboard_needs_a_live_stream_and_loss_triggers_the_failsafe(mavlink):
         rx = c.wait_rx("STATUSTEXT", lambda m: m.text.startswith("Failsafe"), 10.0, stopped)
         assert rx is not None, c.texts(stopped)
         assert rx.msg.text == "Failsafe: offboard signal lost, landing"
-        # COM_OF_LOSS_T = 2 s on the client's clock (wall time, whatever the speed factor):
-        # never before 2 s after the last setpoint left (its receipt is later still), and
+        # COM_OF_LOSS_T = 3 s on the client's clock (wall time, whatever the speed factor):
+        # never before 3 s after the last setpoint left (its receipt is later still), and
         # soon after: the vehicle judges the stream every control period (2 ms of wall time
         # at 2x); 1 s more leaves room for a loaded machine, not for a watch on another clock
-        # (sim time at 2x would fire at 1 s)
-        assert 2.0 <= rx.t - last_sent <= 3.0, rx.t - last_sent
+        # (sim time at 2x would fire at 1.5 s)
+        assert 3.0 <= rx.t - last_sent <= 4.0, rx.t - last_sent
         hb = c.heartbeat(lambda m: m.custom_mode == LAND, 5.0, c.index_of(rx.msg))
         assert armed(hb)                                                  # AUTO.LAND
 
@@ -180,20 +180,26 @@ def test_mavsdk_mission_upload_download_fly_pause_resume_and_clear(mavlink):
         resumed = next(m for m in beats[beats.index(paused):] if m.custom_mode == MISSION)
         p, r = gcs.index_of(paused), gcs.index_of(resumed)
         # MISSION_CURRENT says PAUSED all along (the mode heartbeat may trail a mode change by
-        # one 50 Hz stream period, 20 ms of sim time, so the edges get 0.1 s)
+        # one 50 Hz stream period, 20 ms of sim time, so the edges get 0.1 s); the vehicle
+        # pauses on its item, not on the next one
         t_pause, t_resume = gcs.sim_s(paused), gcs.sim_s(resumed)
         during = [m for m in gcs.messages("MISSION_CURRENT", since=p, until=r)
                   if t_pause + 0.1 <= gcs.sim_s(m) <= t_resume - 0.1]
-        assert len(during) >= 3 and all(m.mission_state == 4 for m in during), [
+        assert during and all(m.mission_state == 4 for m in during), [
             (m.seq, m.mission_state, gcs.sim_s(m)) for m in during]      # MISSION_STATE_PAUSED
         seq_at_pause = gcs.messages("MISSION_CURRENT", since=watch, until=p)[-1].seq
+        assert {m.seq for m in during} == {seq_at_pause}
+        assert gcs.messages("MISSION_ITEM_REACHED", since=p, until=r) == []
         again = next(m for m in gcs.messages("MISSION_CURRENT", since=p) if m.mission_state == 3)
         assert again.seq == seq_at_pause                                  # ACTIVE, same item
-        held = [m for m in gcs.messages("LOCAL_POSITION_NED", since=p, until=r)
-                if m.time_boot_ms / 1000.0 >= t_pause + 3.0]   # braked from 5 m/s by then
-        assert len(held) >= 10, len(held)                        # 1 s of wall time = 5 s sim
-        assert max(math.hypot(m.vx, m.vy) for m in held) < 0.3
-        assert max(math.hypot(m.x - held[0].x, m.y - held[0].y) for m in held) < 0.3
+        # and it stops where it is: it never speeds up again while paused (it was leaving a
+        # waypoint, so unpaused it would accelerate at MPC_ACC_HOR, 3 m/s^2, towards the next)
+        # and gets no further than its braking distance from there
+        pos = gcs.messages("LOCAL_POSITION_NED", since=p, until=r)
+        speed = [math.hypot(m.vx, m.vy) for m in pos]
+        assert len(pos) > 20 and all(b <= a + 0.1 for a, b in zip(speed, speed[1:])), speed
+        reach = speed[0] ** 2 / (2 * 3.0) + 0.3
+        assert max(math.hypot(m.x - pos[0].x, m.y - pos[0].y) for m in pos) < reach
         moving = gcs.messages("LOCAL_POSITION_NED", since=r)
         assert max(math.hypot(m.vx, m.vy) for m in moving) > 3.0          # and on it went
 

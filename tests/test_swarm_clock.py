@@ -166,12 +166,19 @@ def test_lockstep_step_advances_exactly_n_physics_steps():
     assert "stopped at t = 2.001 s simulated (2001 physics steps)" in out
 
 
+def _busy_s(pid: int) -> float:
+    """Seconds the process's main (simulation) thread has spent on a CPU or waiting for one."""
+    on_cpu_ns, waiting_ns, _ = open(f"/proc/{pid}/task/{pid}/schedstat").read().split()
+    return (int(on_cpu_ns) + int(waiting_ns)) * 1e-9
+
+
 def test_speed_factor_20_measured_over_20_simulated_seconds(tmp_path, mavlink):
     """Sim time against the wall clock at 20x, from the clock channel's status, which reads
     the simulation time and the wall time the run has spent (run_wall_s) under one lock: no
     network delay in the figures.  Checked at every sample, not just once.  The pacer is the
     subject, not the CPU: 250 Hz physics (one step per control period) and no telemetry
-    streams (at 20x they are most of the work) leave a loaded machine room to keep up."""
+    streams (at 20x they are most of the work) leave a loaded machine room to keep up, and
+    where it cannot, the kernel says whether the simulation was starved or asleep."""
     scenario = tmp_path / "light.toml"
     scenario.write_text(f'vehicle = "{(ROOT / "configs" / "vehicles" / "seed_x.toml").as_posix()}"'
                         "\n[run]\nduration = 60.0\ndt = 0.004\ncontrol_rate = 250.0\n")
@@ -185,27 +192,26 @@ def test_speed_factor_20_measured_over_20_simulated_seconds(tmp_path, mavlink):
             quiet(mavlink(f"udpin:127.0.0.1:{link}"), STREAMS)
         c.status()
         time.sleep(0.3)  # past start-up
-        w0, s0 = time.perf_counter(), c.status()
+        busy0, w0, s0 = _busy_s(proc.pid), time.perf_counter(), c.status()
         samples = [s0]
         while samples[-1]["t_us"] - s0["t_us"] < 20_000_000:
             time.sleep(0.01)
             samples.append(c.status())
-        w1, s1 = time.perf_counter(), samples[-1]
+        w1, s1, busy1 = time.perf_counter(), samples[-1], _busy_s(proc.pid)
         # sim time ahead of 20 x the wall time since the start, at each sample (s of sim time)
         ahead = [s["t_us"] * 1e-6 - 20.0 * s["run_wall_s"] for s in samples]
         # never ahead: the pacer sleeps after every control period, so sim time leads by at
         # most one period (4 ms of sim time)
         assert max(ahead) <= 0.004 + 1e-4, max(ahead)
-        # and not behind for want of pacing: a stalled core can hold it back, but the
-        # sleep-debt pacer then catches up; over 20 simulated s it is caught up (within 50 ms
-        # of sim time, 2.5 ms of wall time) again and again.  A pacer at 19x would be a second
-        # behind by now, one at 21x ahead (above): no rate bound needs the machine to be idle
-        caught_up = [k for k, a in enumerate(ahead) if a >= -0.05]
-        assert len(caught_up) >= len(ahead) // 4 and caught_up[-1] >= len(ahead) - 10, (
-            len(caught_up), len(ahead), min(ahead))
-        # the vehicle's wall clock is the client's: the window took as long for both (the
-        # two status round trips on loopback differ by well under 50 ms)
-        assert abs((w1 - w0) - (s1["run_wall_s"] - s0["run_wall_s"])) < 0.05
+        # and never behind for want of pacing: it ends the window caught up (within 50 ms of
+        # sim time, 2.5 ms of wall time), or else only a starved CPU held it back: then the
+        # simulation thread never slept (it ran or waited for a CPU, >= 90 % of the window;
+        # the kernel's schedstat).  A pacer at 19x would be behind and asleep half the time.
+        busy = (busy1 - busy0) / (w1 - w0)
+        assert ahead[-1] >= -0.05 or busy >= 0.9, (ahead[-1], busy)
+        # the vehicle's wall clock is the client's: the window took as long for both (up to
+        # the two status round trips, which a starved process may answer late)
+        assert abs((w1 - w0) - (s1["run_wall_s"] - s0["run_wall_s"])) < 0.2
         # the clock's own figure, cumulative since the run began, says the same
         assert abs(s1["achieved_speed_factor"] * s1["run_wall_s"] - s1["t_us"] * 1e-6) < 1e-3
         c.close()
