@@ -58,10 +58,13 @@ def test_instance_option_sets_the_system_id_and_the_ports(mavlink):
             assert c.get_param("MAV_SYS_ID") == 4
         ack = api.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         assert ack.result == M.MAV_RESULT_ACCEPTED and ack.get_srcSystem() == 4
-        # a command for system 1 (the default instance) is not for this vehicle: no answer
+        # a message for system 1 (the default instance) is not for this vehicle: no answer,
+        # no effect
         mark = api.mark()
-        api.mav.command_long_send(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 21196, 0, 0, 0,
-                                  0, 0)
-        api.expect("HEARTBEAT", since=mark, timeout=3.0)
-        assert api.messages("COMMAND_ACK", since=mark) == []
-        assert api.heartbeat(since=api.mark()).base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+        api.mav.param_set_send(1, 1, b"MIS_TAKEOFF_ALT", 7.0, M.MAV_PARAM_TYPE_REAL32)
+        api.mav.command_long_send(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0,
+                                  M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+        assert api.get_param("MIS_TAKEOFF_ALT") == 2.5        # (asked of system 4: answered)
+        api.expect("HEARTBEAT", since=api.mark(), timeout=3.0)
+        assert api.messages(("COMMAND_ACK", "AUTOPILOT_VERSION"), since=mark) == []
+        assert [m.param_value for m in api.messages("PARAM_VALUE", since=mark)] == [2.5]

@@ -99,7 +99,8 @@ def test_only_the_right_key_changes_state(tmp_path, mavlink):
         assert st.errors_count2 == 2 * CHANGES   # every unsigned / wrongly signed one counted
         assert not any("MISSION" in m.get_type() and m.get_type() != "MISSION_CURRENT"
                        for m in good.messages(since=start, until=mark))
-        # the right key: accepted
+        # the right key: accepted (and the vehicle stays armed on the ground while we look)
+        assert good.set_param("COM_DISARM_PRFLT", -1.0).param_value == -1.0
         ack = good.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         assert ack.result == M.MAV_RESULT_ACCEPTED
         good.heartbeat(armed, since=good.index_of(ack))
