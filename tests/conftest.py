@@ -313,7 +313,6 @@ def custom_mode(main: int, sub: int = 0) -> int:
 
 
 HOLD = custom_mode(4, 3)
-TAKEOFF = custom_mode(4, 2)
 MISSION = custom_mode(4, 4)
 RTL = custom_mode(4, 5)
 LAND = custom_mode(4, 6)
@@ -495,6 +494,3 @@ def api_sim(vehicle: str = "seed_x", *, count: int | None = None, **kw: Any):
         path.write_text(scenario_text(vehicle, **kw))
         return Sim.from_scenario(path, count)
 
-
-def finite(*values: float) -> bool:
-    return all(math.isfinite(v) for v in values)
