@@ -9,6 +9,7 @@ from pymavlink import mavutil
 
 from conftest import deg_e7
 from live_vehicle import live_vehicle
+from sitl.testing.vehicle import free_udp_port_blocks
 
 M = mavutil.mavlink
 HOME = (40.5, -74.25, 12.5)      # far from PX4's default (47.397742, 8.545594, 488)
@@ -43,7 +44,12 @@ def test_home_option_is_the_geodetic_origin_of_every_position(mavlink):
 
 
 def test_instance_option_sets_the_system_id_and_the_ports(mavlink):
-    with live_vehicle("--instance", "3", speed_factor=5.0) as v:
+    # instance 3 uses base + 3 on every link: blocks of free ports, not the fixture's four
+    api, api_local, gcs_local, gcs = free_udp_port_blocks(4, 4)
+    ports = ("--api-port-base", str(api), "--api-local-base", str(api_local),
+             "--gcs-port", str(gcs), "--gcs-local-base", str(gcs_local))
+    with live_vehicle("--instance", "3", *ports, speed_factor=5.0) as v:
+        v.api_port, v.api_local, v.gcs_port, v.gcs_local = api, api_local, gcs, gcs_local
         m = re.search(r"vehicle (\d+) ready \(sysid (\d+), component 1, instance (\d+), .*API udp "
                       r"127\.0\.0\.1:(\d+) -> 127\.0\.0\.1:(\d+) .*GCS udp 127\.0\.0\.1:(\d+) -> "
                       r"127\.0\.0\.1:(\d+)", v.ready_line)

@@ -203,12 +203,13 @@ def test_speed_factor_20_measured_over_20_simulated_seconds(tmp_path, mavlink):
         # never ahead: the pacer sleeps after every control period, so sim time leads by at
         # most one period (4 ms of sim time)
         assert max(ahead) <= 0.004 + 1e-4, max(ahead)
-        # and never behind for want of pacing: it ends the window caught up (within 50 ms of
-        # sim time, 2.5 ms of wall time), or else only a starved CPU held it back: then the
-        # simulation thread never slept (it ran or waited for a CPU, >= 90 % of the window;
-        # the kernel's schedstat).  A pacer at 19x would be behind and asleep half the time.
+        # and never behind for want of pacing: at the window's end (its last 20 samples) it
+        # is caught up (within 0.2 s of sim time, 10 ms of wall time: a sample may catch it
+        # just descheduled), or else only a starved CPU held it back: then the simulation
+        # thread never slept (it ran or waited for a CPU, >= 90 % of the window; the kernel's
+        # schedstat).  A pacer at 19x would be 1.5 s behind and asleep a third of the time.
         busy = (busy1 - busy0) / (w1 - w0)
-        assert ahead[-1] >= -0.05 or busy >= 0.9, (ahead[-1], busy)
+        assert max(ahead[-20:]) >= -0.2 or busy >= 0.9, (max(ahead[-20:]), busy)
         # the vehicle's wall clock is the client's: the window took as long for both (up to
         # the two status round trips, which a starved process may answer late)
         assert abs((w1 - w0) - (s1["run_wall_s"] - s0["run_wall_s"])) < 0.2
