@@ -9,6 +9,7 @@ from pymavlink import mavutil
 
 from conftest import deg_e7
 from live_vehicle import live_vehicle
+from sitl.testing.vehicle import free_udp_port_blocks
 
 M = mavutil.mavlink
 HOME = (40.5, -74.25, 12.5)      # far from PX4's default (47.397742, 8.545594, 488)
@@ -43,7 +44,12 @@ def test_home_option_is_the_geodetic_origin_of_every_position(mavlink):
 
 
 def test_instance_option_sets_the_system_id_and_the_ports(mavlink):
-    with live_vehicle("--instance", "3", speed_factor=5.0) as v:
+    # instance 3 uses base + 3 on every link: blocks of free ports, not the fixture's four
+    api, api_local, gcs_local, gcs = free_udp_port_blocks(4, 4)
+    ports = ("--api-port-base", str(api), "--api-local-base", str(api_local),
+             "--gcs-port", str(gcs), "--gcs-local-base", str(gcs_local))
+    with live_vehicle("--instance", "3", *ports, speed_factor=5.0) as v:
+        v.api_port, v.api_local, v.gcs_port, v.gcs_local = api, api_local, gcs, gcs_local
         m = re.search(r"vehicle (\d+) ready \(sysid (\d+), component 1, instance (\d+), .*API udp "
                       r"127\.0\.0\.1:(\d+) -> 127\.0\.0\.1:(\d+) .*GCS udp 127\.0\.0\.1:(\d+) -> "
                       r"127\.0\.0\.1:(\d+)", v.ready_line)
@@ -58,10 +64,13 @@ def test_instance_option_sets_the_system_id_and_the_ports(mavlink):
             assert c.get_param("MAV_SYS_ID") == 4
         ack = api.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         assert ack.result == M.MAV_RESULT_ACCEPTED and ack.get_srcSystem() == 4
-        # a command for system 1 (the default instance) is not for this vehicle: no answer
+        # a message for system 1 (the default instance) is not for this vehicle: no answer,
+        # no effect
         mark = api.mark()
-        api.mav.command_long_send(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 21196, 0, 0, 0,
-                                  0, 0)
-        api.expect("HEARTBEAT", since=mark, timeout=3.0)
-        assert api.messages("COMMAND_ACK", since=mark) == []
-        assert api.heartbeat(since=api.mark()).base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+        api.mav.param_set_send(1, 1, b"MIS_TAKEOFF_ALT", 7.0, M.MAV_PARAM_TYPE_REAL32)
+        api.mav.command_long_send(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0,
+                                  M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+        assert api.get_param("MIS_TAKEOFF_ALT") == 2.5        # (asked of system 4: answered)
+        api.expect("HEARTBEAT", since=api.mark(), timeout=3.0)
+        assert api.messages(("COMMAND_ACK", "AUTOPILOT_VERSION"), since=mark) == []
+        assert [m.param_value for m in api.messages("PARAM_VALUE", since=mark)] == [2.5]
