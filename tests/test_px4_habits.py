@@ -93,7 +93,10 @@ def test_px4_environment_sets_home_and_speed_and_v_prints_the_console():
     for expected in ("Armed", "Mode: AUTO.TAKEOFF", "Takeoff complete", "Mode: AUTO.LOITER"):
         assert expected in texts, out
     times = {text: t for t, text in reversed(said)}   # first occurrence
-    assert times["Armed"] <= times["Mode: AUTO.TAKEOFF"] < times["Takeoff complete"] <= t_done
+    # (the clock's status counts a period once it is done; the STATUSTEXT leaves during it)
+    period_s = 0.004
+    assert times["Armed"] <= times["Mode: AUTO.TAKEOFF"] < times["Takeoff complete"] \
+        <= t_done + period_s
     assert times["Takeoff complete"] - times["Armed"] > 1.0   # sim seconds, not wall seconds
     assert "Traceback" not in err
 
