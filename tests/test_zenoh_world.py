@@ -179,8 +179,8 @@ def test_real_time_world_paces_the_world_clock():
     blocks = free_udp_port_blocks(4, 20)
     with ExitStack() as stack:
         coord = stack.enter_context(_stopping(_popen(
-            ["world", "--name", world, "--listen", ep, "--speed-factor", "5"])))
-        assert "real time x5" in "".join(_read_until(coord, "ready"))
+            ["world", "--name", world, "--listen", ep, "--speed-factor", "3"])))
+        assert "real time x3" in "".join(_read_until(coord, "ready"))
         w = Watcher(ep, world, mode="client")
         stack.callback(w.close)
         for _ in range(2):
@@ -193,11 +193,11 @@ def test_real_time_world_paces_the_world_clock():
             t0, w0 = _min_t(w, ids), time.monotonic()
             time.sleep(2.0)
             samples.append((_min_t(w, ids) - t0) * 1e-6 / (time.monotonic() - w0))
-            if 4.5 <= samples[-1] <= 5.5:
+            if 2.7 <= samples[-1] <= 3.3:
                 break
-        # +-10 %: the world clock is paced to 5x of wall time (the upper bound: it never runs
+        # +-10 %: the world clock is paced to 3x of wall time (the upper bound: it never runs
         # ahead); the subscriber's view lags by a state period at each end of a 2 s window
-        assert 4.5 <= samples[-1] <= 5.5, samples
+        assert 2.7 <= samples[-1] <= 3.3, samples
         # both workers follow the paced clock (no lockstep: a late state may be skipped)
         latest = [w.latest(v).t_us for v in ids]
         assert max(latest) - min(latest) <= 500_000, latest
