@@ -54,6 +54,14 @@ class Hover:
         st = self.w.latest(self.vid)
         return st.t_us if st is not None else -1
 
+    def deviation_since_m(self, t0_us: int, span_us: int = 500_000) -> float:
+        """deviation_m from t0 to now, once at least span_us of sim time has passed since t0
+        (a quick action, a restart or a refusal, would otherwise leave a window of a few
+        states that proves nothing about the hover)."""
+        self.w.wait(lambda: self.t_us() >= t0_us + span_us, 10.0,
+                    f"{span_us} us of sim time after {t0_us}")
+        return self.deviation_m(t0_us, self.t_us())
+
     def deviation_m(self, t0_us: int, t1_us: int) -> float:
         """Largest distance of the true position (Zenoh states) from where it was at t0."""
         with self.w.lock:

@@ -67,7 +67,7 @@ def test_20k_fuzzed_zenoh_commands_while_hovering(hover):
     assert w.get_json(f"sitl/{hover.world}/vehicle/1/params?name=MPC_XY_VEL_MAX") == \
         [{"MPC_XY_VEL_MAX": 12.0}]
     time.sleep(0.5)
-    deviation = hover.deviation_m(t0, hover.t_us())
+    deviation = hover.deviation_since_m(t0)
     status = w.status[-1]
     refused = got["bad"] + got["ref"]
     print(f"\nzenoh commands: {MESSAGES} in {wall:.1f} s; counters {got}; refused {refused}; "
@@ -89,7 +89,7 @@ def test_20k_fuzzed_control_requests_while_hovering(hover):
     got = hover.inputs("control")
     said = hover.report("control", before["requests"] + MESSAGES // 2)
     time.sleep(0.5)
-    deviation = hover.deviation_m(t0, hover.t_us())
+    deviation = hover.deviation_since_m(t0)
     c.close()
     refused = after["bad_requests"] + after["refused"] - before["bad_requests"] - \
         before["refused"]
@@ -122,7 +122,7 @@ def test_20k_fuzzed_world_messages_while_hovering(worker):
     joined = w.get_json(f"sitl/{worker.world}/join?count=2;worker=late")[0]
     t_before = worker.t_us()
     w.wait(lambda: worker.t_us() > t_before + 1_000_000, 20, "world time going on")
-    deviation = worker.deviation_m(t0, worker.t_us())
+    deviation = worker.deviation_since_m(t0)
     refused = sum(r.get(k, 0) for r in (coordinator, steps) for k in ("bad", "ref"))
     print(f"\nworld protocol: {len(messages)} in {wall:.1f} s; sent and answered {counts}; "
           f"coordinator {coordinator}; worker {steps}; refused {refused}; reports at rx "
@@ -225,7 +225,7 @@ def test_hostile_values_in_every_field_are_refused_and_change_nothing(hover):
     for key in ("armed", "mode", "landed"):
         assert status[key] == status_before[key]
     time.sleep(0.5)
-    assert hover.deviation_m(t0, hover.t_us()) < HOLD_TOL_M
+    assert hover.deviation_since_m(t0) < HOLD_TOL_M
     print(f"\nhostile values: {len(commands)} Zenoh commands and {len(requests)} control "
           "requests refused, one by one")
     c.close()
@@ -267,6 +267,6 @@ def test_hostile_world_messages_are_refused_and_the_world_goes_on(worker):
                                       ["t_us"]}}
     t1 = worker.t_us()
     w.wait(lambda: worker.t_us() > t1 + 1_000_000, 20, "world time going on")
-    assert worker.deviation_m(t0, worker.t_us()) < HOLD_TOL_M
+    assert worker.deviation_since_m(t0) < HOLD_TOL_M
     print(f"\nhostile world messages: {2 * len(payloads)} clock messages and {len(joins)} "
           f"joins refused ({refused})")

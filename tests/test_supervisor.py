@@ -177,7 +177,7 @@ def test_killing_the_control_thread_loses_nothing(hover):
     told_s = mav.heard_s[said[:50]] - killed_at
     assert told_s < RESTART_WITHIN_S
     w.wait(lambda: said in _notices(w), 5, "the notice over Zenoh")
-    assert hover.deviation_m(t0, hover.t_us()) < HOLD_TOL_M
+    assert hover.deviation_since_m(t0) < HOLD_TOL_M
     print(f"\ncontrol thread killed: answered again after {restart_s * 1e3:.0f} ms, told "
           f"within {told_s * 1e3:.0f} ms")
 
@@ -198,6 +198,6 @@ def test_killing_the_network_thread_keeps_mavlink_answering(hover):
     assert restart_s < RESTART_WITHIN_S
     w.wait(lambda: said in _notices(w), 5, "the notice over Zenoh")
     assert w.command(1, {"cmd": "mode", "mode": "AUTO.LOITER"})["accepted"]
-    assert hover.deviation_m(t0, hover.t_us()) < HOLD_TOL_M
+    assert hover.deviation_since_m(t0) < HOLD_TOL_M
     print(f"\nnetwork thread killed: restarted and told within {restart_s * 1e3:.0f} ms")
 

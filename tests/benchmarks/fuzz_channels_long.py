@@ -58,7 +58,7 @@ def zenoh_and_control(out: Figures, n: int) -> None:
         hover.report("zenoh", int(0.9 * n), timeout_s=30)   # and the report said so
         answered = w.command(1, {"cmd": "mode", "mode": "AUTO.LOITER"})["accepted"]
         out.add("zenoh: wall time", wall, "s")
-        _channel(out, "zenoh", n, got, hover.deviation_m(t0, hover.t_us()), answered)
+        _channel(out, "zenoh", n, got, hover.deviation_since_m(t0), answered)
 
         c = hover.control()
         before = c.status()
@@ -69,7 +69,7 @@ def zenoh_and_control(out: Figures, n: int) -> None:
         hover.report("control", before["requests"] + n // 2, timeout_s=30)
         out.add("control: wall time", wall, "s")
         out.add("control: replies", replies)
-        _channel(out, "control", sent, got, hover.deviation_m(t0, hover.t_us()),
+        _channel(out, "control", sent, got, hover.deviation_since_m(t0),
                  bool(after["ok"]) and after["mode"] == before["mode"])
         c.close()
 
@@ -91,7 +91,7 @@ def world(out: Figures, n: int) -> None:
         merged["rx"] = counts["step"] + counts["done"] + counts["join"] + counts["info"]
         out.add("world: wall time", wall, "s")
         out.add("world: joins refused with a reason", counts["join_error"])
-        _channel(out, "world", n, merged, hover.deviation_m(t0, hover.t_us()), answered)
+        _channel(out, "world", n, merged, hover.deviation_since_m(t0), answered)
 
 
 def cf_kinds() -> tuple[str, ...]:
