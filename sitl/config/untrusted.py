@@ -66,7 +66,10 @@ def decode(data: bytes | bytearray | memoryview | str, limits: JsonLimits) -> An
             text = bytes(data).decode("utf-8")
         except UnicodeDecodeError as exc:
             raise Undecodable(f"not UTF-8 (byte {exc.start})") from None
-    if _depth(text) > limits.max_depth:
+    # a text with no more brackets than the limit cannot nest deeper (the scan is skipped for
+    # the small flat messages of the world clock, a few per control period)
+    if text.count("{") + text.count("[") > limits.max_depth and \
+            _depth(text) > limits.max_depth:
         raise Undecodable(f"nested deeper than {limits.max_depth} levels")
     try:
         return json.loads(text)
