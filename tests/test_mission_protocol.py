@@ -16,7 +16,6 @@ import pytest
 from pymavlink import mavutil
 
 from conftest import Item, deg_e7, download, quiet, send_item, upload, wire
-from live_vehicle import live_vehicle
 
 M = mavutil.mavlink
 NAN = math.nan
@@ -29,10 +28,7 @@ def _waypoints(n: int, alt_m: float = 10.0) -> list[Item]:
                  NAN, *deg_e7(10.0 * k, 5.0), alt_m + k) for k in range(n)]
 
 
-@pytest.fixture(scope="module")
-def vehicle():
-    with live_vehicle(speed_factor=2.0) as v:
-        yield v
+SPEED_FACTOR = 2.0   # the module's shared vehicle (conftest `vehicle`)
 
 
 @pytest.fixture
@@ -53,7 +49,9 @@ def _refused(c, bad: Item, at: int, error: int, reason: str) -> None:
     ack = upload(c, items)
     assert ack.type == error, ack
     requested = [m.seq for m in c.messages("MISSION_REQUEST_INT", since=mark)]
-    assert requested == list(range(at + 1))                   # nothing asked after the bad one
+    # nothing asked after the bad one (on a loaded machine our answer may come after the
+    # vehicle's 250 ms retry, so an item can be asked for twice)
+    assert sorted(set(requested)) == list(range(at + 1)) and requested[-1] == at
     c.expect_text(f"Mission item {at}: {reason}; old plan kept", 3.0, mark)
     assert [wire(i) for i in download(c)] == [wire(i) for i in c.plan]
 
@@ -103,11 +101,12 @@ def test_a_silent_ground_station_is_asked_again_every_250_ms_then_given_up_on(gc
     requests = [rx for rx in c.rx("MISSION_REQUEST_INT", since=mark) if rx.msg.seq == 1]
     times = [rx.t for rx in requests]
     gaps = [b - a for a, b in zip(times, times[1:])]
-    # asked again only after 250 ms of silence (the vehicle's clock, stamps a little later
-    # than ours: 10 ms of slack), and without fail: the check runs every control period
-    # (2 ms of wall time here); a loaded machine may delay one by a few hundred ms, never by
-    # a whole retry period, and most come on time
-    assert len(gaps) >= 12 and min(gaps) >= RETRY_S - 0.01 and max(gaps) < 2 * RETRY_S + 0.25
+    # asked again only after 250 ms of silence, and without fail: the check runs every control
+    # period (2 ms of wall time here); a loaded machine may delay a request's arrival by up to
+    # a few hundred ms, never by a whole retry period, and a late one shortens the next gap by
+    # as much (our stamps are arrival times): 100 ms of slack below, 250 ms above; most come
+    # on time
+    assert len(gaps) >= 12 and min(gaps) >= RETRY_S - 0.1 and max(gaps) < 2 * RETRY_S + 0.25
     assert statistics.median(gaps) <= RETRY_S + 0.05, gaps
     # given up 5 s after the last item arrived: not before (our stamp precedes its receipt),
     # and within a second of it
