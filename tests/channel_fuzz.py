@@ -85,23 +85,30 @@ COMMAND_FIELDS = {"arm": ("force",), "disarm": ("force",), "takeoff": ("altitude
 
 
 @st.composite
-def zenoh_command(draw: st.DrawFn) -> dict:
-    name = draw(st.one_of(st.sampled_from(list(COMMAND_FIELDS)), st.text(max_size=10), values))
-    body: dict = {"cmd": name}
-    for key in COMMAND_FIELDS.get(name, ()) if isinstance(name, str) else ():
+def request(draw: st.DrawFn, key: str, fields: dict[str, tuple[str, ...]],
+            dangerous: tuple[str, ...]) -> dict:
+    """A request {key: name, ...} of a JSON channel: a known name with some of its fields, or
+    any value as the name; a dangerous one always carries one certain reason to refuse it."""
+    name = draw(st.one_of(st.sampled_from(list(fields)), st.text(max_size=10), values))
+    body: dict = {key: name}
+    for field in fields.get(name, ()) if isinstance(name, str) else ():
         if draw(st.booleans()):
-            body[key] = draw(values)
+            body[field] = draw(values)
     if draw(st.booleans()):
         body["id"] = draw(ids)
-    if name in DANGEROUS_COMMANDS:   # one certain reason to refuse it
-        fields = COMMAND_FIELDS[name]
-        if fields and draw(st.booleans()):
-            body[draw(st.sampled_from(fields))] = draw(poison_values)
+    if name in dangerous:
+        if fields[name] and draw(st.booleans()):
+            body[draw(st.sampled_from(fields[name]))] = draw(poison_values)
         else:
             body.update(draw(extra_keys))
     elif draw(st.integers(0, 3)) == 0:
         body.update(draw(extra_keys))
     return body
+
+
+def zenoh_command() -> st.SearchStrategy[dict]:
+    """A Zenoh vehicle command."""
+    return request("cmd", COMMAND_FIELDS, DANGEROUS_COMMANDS)
 
 
 COMMAND_TEMPLATES = st.sampled_from([
@@ -116,24 +123,9 @@ CLOCK_OPS = {"status": (), "pause": (), "resume": (), "step": ("n",),
 DANGEROUS_OPS = ("pause", "step", "run_until", "mode")
 
 
-@st.composite
-def clock_request(draw: st.DrawFn) -> dict:
-    op = draw(st.one_of(st.sampled_from(list(CLOCK_OPS)), st.text(max_size=10), values))
-    body: dict = {"op": op}
-    for key in CLOCK_OPS.get(op, ()) if isinstance(op, str) else ():
-        if draw(st.booleans()):
-            body[key] = draw(values)
-    if draw(st.booleans()):
-        body["id"] = draw(ids)
-    if op in DANGEROUS_OPS:
-        fields = CLOCK_OPS[op]
-        if fields and draw(st.booleans()):
-            body[draw(st.sampled_from(fields))] = draw(poison_values)
-        else:
-            body.update(draw(extra_keys))
-    elif draw(st.integers(0, 3)) == 0:
-        body.update(draw(extra_keys))
-    return body
+def clock_request() -> st.SearchStrategy[dict]:
+    """A clock control port request."""
+    return request("op", CLOCK_OPS, DANGEROUS_OPS)
 
 
 CLOCK_TEMPLATES = st.sampled_from([

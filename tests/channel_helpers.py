@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import math
 import re
-import signal
 import socket
 import subprocess
 import sys
@@ -21,7 +20,7 @@ import zenoh
 
 from live_vehicle import ROOT, free_udp_ports, live_vehicle
 from sitl.links.control import ControlClient
-from zenoh_helpers import Watcher, free_tcp_port
+from zenoh_helpers import Watcher, free_tcp_port, read_until, stopping
 
 HOVER_ALT_M = 2.5
 HOLD_TOL_M = 0.3            # the hover may not move more than this while under fire
@@ -115,31 +114,6 @@ class Hover:
         w.wait(still, timeout_s, "a still hover at 2.5 m")
 
 
-def _read_until(proc: subprocess.Popen, needle: str) -> None:
-    lines = []
-    while True:
-        line = proc.stdout.readline()
-        if not line:
-            raise RuntimeError(f"process ended: {lines} {proc.stderr.read()}")
-        lines.append(line)
-        if needle in line:
-            return
-
-
-@contextmanager
-def _stopping(proc: subprocess.Popen) -> Iterator[subprocess.Popen]:
-    try:
-        yield proc
-    finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGTERM)
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-
-
 @contextmanager
 def hovering_vehicle(*extra: str, speed_factor: float = 4.0) -> Iterator[Hover]:
     """`sitl run --zenoh EP --control-port P` holding 2.5 m."""
@@ -165,17 +139,17 @@ def hovering_worker(speed_factor: float = 4.0) -> Iterator[Hover]:
     world = f"fw{free_tcp_port()}"
     api, api_local, gcs, gcs_local = free_udp_ports(4)
     with ExitStack() as stack:
-        coord = stack.enter_context(_stopping(subprocess.Popen(
+        coord = stack.enter_context(stopping(subprocess.Popen(
             [sys.executable, "-m", "sitl", "world", "--name", world, "--listen", ep,
              "--speed-factor", str(speed_factor)], stdout=subprocess.PIPE,
             stderr=subprocess.PIPE, text=True, cwd=ROOT)))
-        _read_until(coord, "ready")
-        worker = stack.enter_context(_stopping(subprocess.Popen(
+        read_until(coord, "ready")
+        worker = stack.enter_context(stopping(subprocess.Popen(
             [sys.executable, "-m", "sitl", "run", "--world", world, "--connect", ep,
              "--api-port-base", str(api), "--api-local-base", str(api_local), "--gcs-port",
              str(gcs), "--gcs-local-base", str(gcs_local)], stdout=subprocess.PIPE,
             stderr=subprocess.PIPE, text=True, cwd=ROOT)))
-        _read_until(worker, "worker ")
+        read_until(worker, "worker ")
         w = Watcher(ep, world, mode="client")
         stack.callback(w.close)
         hover = Hover(worker, w, world, ep, None, coordinator=coord)

@@ -382,6 +382,14 @@ def mavlink() -> Iterator[Callable[..., MavlinkClient]]:
         c.close()
 
 
+
+@pytest.fixture(scope="module")
+def vehicle(request: pytest.FixtureRequest) -> Iterator[Any]:
+    """One live `sitl run` shared by a test module, at the module's SPEED_FACTOR (default 4)."""
+    from live_vehicle import live_vehicle
+    with live_vehicle(speed_factor=getattr(request.module, "SPEED_FACTOR", 4.0)) as v:
+        yield v
+
 # ------------------------------------------------------------------------ mission protocol
 class Item(NamedTuple):
     """The fields of one MISSION_ITEM_INT a client sends (seq and mission_type: by position)."""

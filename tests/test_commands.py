@@ -17,7 +17,6 @@ from pymavlink import mavutil
 
 from conftest import HOLD, MISSION, Item, armed, deg_e7, reset_vehicle, upload
 from flight_helpers import fly, make_sim, take_off
-from live_vehicle import live_vehicle
 from sitl.autopilot import commands as cmd
 from sitl.autopilot.modes import FlightMode, LandedState
 
@@ -136,10 +135,7 @@ def test_reboot_restarts_the_vehicle_and_keeps_its_parameters():
 
 
 # ---------------------------------------------------------------------- MAVLink, one vehicle
-@pytest.fixture(scope="module")
-def vehicle():
-    with live_vehicle(speed_factor=8.0) as v:
-        yield v
+SPEED_FACTOR = 8.0   # the module's shared vehicle (conftest `vehicle`)
 
 
 @pytest.fixture

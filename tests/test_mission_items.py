@@ -14,7 +14,6 @@ import pytest
 from pymavlink import mavutil
 
 from conftest import Item, armed, deg_e7, quiet, reset_vehicle, upload
-from live_vehicle import live_vehicle
 
 M = mavutil.mavlink
 NAN = math.nan
@@ -35,10 +34,7 @@ def _speed(mps: float) -> Item:
     return Item(M.MAV_FRAME_MISSION, M.MAV_CMD_DO_CHANGE_SPEED, 1, mps, -1, 0)
 
 
-@pytest.fixture(scope="module")
-def vehicle():
-    with live_vehicle(speed_factor=8.0) as v:
-        yield v
+SPEED_FACTOR = 8.0   # the module's shared vehicle (conftest `vehicle`)
 
 
 @pytest.fixture

@@ -16,7 +16,6 @@ import pytest
 from pymavlink import mavutil
 
 from conftest import HOLD, HOME, LAND, OFFBOARD, RTL, armed, deg_e7, quiet, reset_vehicle
-from live_vehicle import live_vehicle
 
 M = mavutil.mavlink
 POS_ONLY = 0b110111111000            # position (+ yaw below)
@@ -25,10 +24,7 @@ VEL_YAW = 0b100111000111             # velocity + yaw
 PERIOD_S = 0.05                      # 20 Hz
 
 
-@pytest.fixture(scope="module")
-def vehicle():
-    with live_vehicle(speed_factor=4.0) as v:
-        yield v
+SPEED_FACTOR = 4.0   # the module's shared vehicle (conftest `vehicle`)
 
 
 @pytest.fixture

@@ -9,13 +9,13 @@ import signal
 import subprocess
 import sys
 import time
-from contextlib import ExitStack, contextmanager
+from contextlib import ExitStack
 
 import pytest
 
 from live_vehicle import ROOT
 from sitl.testing.vehicle import free_udp_port_blocks
-from zenoh_helpers import Watcher, free_tcp_port
+from zenoh_helpers import Watcher, free_tcp_port, read_until, stopping
 
 # CPU-heavy or timing-sensitive: one xdist worker runs this group in turn (make test uses
 # --dist loadgroup), so a 20x clock is never starved by a 12-vehicle world next door
@@ -33,39 +33,14 @@ def _popen(args: list[str], netns: str | None = None) -> subprocess.Popen:
                             env=ENV, cwd=ROOT)
 
 
-def _read_until(proc: subprocess.Popen, needle: str) -> list[str]:
-    lines = []
-    while True:
-        line = proc.stdout.readline()
-        if not line:
-            raise RuntimeError(f"process ended: {lines} {proc.stderr.read()}")
-        lines.append(line)
-        if needle in line:
-            return lines
-
-
-@contextmanager
-def _stopping(proc: subprocess.Popen):
-    try:
-        yield proc
-    finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGTERM)
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-
-
 def _worker(stack: ExitStack, world: str, ep: str, ports: list[int], count: int = 4,
             netns: str | None = None, bind: str = "127.0.0.1") -> subprocess.Popen:
     api, api_local, gcs_local, gcs = ports
-    p = stack.enter_context(_stopping(_popen(
+    p = stack.enter_context(stopping(_popen(
         ["run", "--world", world, "--connect", ep, "--count", str(count), "--bind", bind,
          "--api-port-base", str(api), "--api-local-base", str(api_local), "--gcs-port",
          str(gcs), "--gcs-local-base", str(gcs_local)], netns)))
-    _read_until(p, "worker ")
+    read_until(p, "worker ")
     return p
 
 
@@ -91,9 +66,9 @@ def _world_scenario(ep_listen: str, ep_connect: list[str], netns: list[str | Non
     world = f"w{os.getpid()}x{free_tcp_port()}"
     blocks = free_udp_port_blocks(4, 20)
     with ExitStack() as stack:
-        coord = stack.enter_context(_stopping(_popen(
+        coord = stack.enter_context(stopping(_popen(
             ["world", "--name", world, "--listen", ep_listen])))
-        _read_until(coord, "ready")
+        read_until(coord, "ready")
         w = Watcher(ep_listen, world, mode="client")
         stack.callback(w.close)
         workers = [_worker(stack, world, ep_connect[k], blocks, netns=netns[k], bind=binds[k])
@@ -178,9 +153,9 @@ def test_real_time_world_paces_the_world_clock():
     world = f"rt{os.getpid()}x{free_tcp_port()}"
     blocks = free_udp_port_blocks(4, 20)
     with ExitStack() as stack:
-        coord = stack.enter_context(_stopping(_popen(
+        coord = stack.enter_context(stopping(_popen(
             ["world", "--name", world, "--listen", ep, "--speed-factor", "3"])))
-        assert "real time x3" in "".join(_read_until(coord, "ready"))
+        assert "real time x3" in "".join(read_until(coord, "ready"))
         w = Watcher(ep, world, mode="client")
         stack.callback(w.close)
         for _ in range(2):

@@ -1,12 +1,17 @@
-"""Helpers for the Zenoh tests: free TCP ports, a collecting subscriber session."""
+"""Helpers for the Zenoh tests: free TCP ports, processes read and stopped, a collecting
+subscriber session."""
 
 from __future__ import annotations
 
 import json
+import signal
 import socket
+import subprocess
 import threading
 import time
 from collections import defaultdict
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 from sitl.links.zenoh import codec
 from sitl.links.zenoh.session import open_session
@@ -18,6 +23,33 @@ def free_tcp_port() -> int:
     port = s.getsockname()[1]
     s.close()
     return port
+
+
+def read_until(proc: subprocess.Popen, needle: str) -> list[str]:
+    """The lines a process printed up to and with the first that holds needle."""
+    lines = []
+    while True:
+        line = proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"process ended: {lines} {proc.stderr.read()}")
+        lines.append(line)
+        if needle in line:
+            return lines
+
+
+@contextmanager
+def stopping(proc: subprocess.Popen) -> Iterator[subprocess.Popen]:
+    """The process, sent SIGTERM (then killed after 10 s) when the block ends."""
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
 
 
 class Watcher:
