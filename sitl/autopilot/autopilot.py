@@ -19,7 +19,7 @@ import numpy as np
 
 from sitl.autopilot import mission as ms
 from sitl.autopilot.commander import Commander
-from sitl.autopilot.failsafe import Failsafes
+from sitl.autopilot.failsafe import Action, Failsafes
 from sitl.autopilot.guidance import Guidance
 from sitl.autopilot.mission_executor import MissionExecutor
 from sitl.autopilot.modes import CommandResult, FlightMode, LandedState, Refusal
@@ -98,6 +98,11 @@ class Autopilot:
     def can_arm(self) -> bool:
         """Would an arm command be accepted now (the pre-arm check)?"""
         return not self.state.armed and self.landed and self.failsafe.arming_blocker() is None
+
+    @property
+    def in_failsafe(self) -> bool:
+        """Is a failsafe action (hold, return, land, descend, ...) in progress?"""
+        return self.failsafe.active is not Action.NONE
 
     @property
     def crashed(self) -> bool:

@@ -264,4 +264,5 @@ class Simulation:
             rotors[i, : m.n_rotors], m.max_speed_radps, sps[i], outs[i], ap.armed, ap.mode,
             ap.landed_state, ap.can_arm, home_ned.copy(), lat, lon, alt, volt[i], amps[i],
             used[i], remaining[i], m.battery_cells,
-            m.max_thrust_n, ap.mission_seq, len(ap.plan.items[0]), int(ap.mission_state))
+            m.max_thrust_n, ap.mission_seq, len(ap.plan.items[0]), int(ap.mission_state),
+            ap.in_failsafe, ap.crashed)

@@ -53,3 +53,5 @@ class VehicleSnapshot(NamedTuple):
     mission_seq: int
     mission_total: int
     mission_state: int           # MAVLink MISSION_STATE
+    failsafe: bool = False        # a failsafe action in progress (hold, return, land, ...)
+    crashed: bool = False         # crash detection fired (until a reboot)

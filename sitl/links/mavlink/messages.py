@@ -57,8 +57,18 @@ def _geo(s: VehicleSnapshot, c: LinkContext) -> tuple[float, float, float]:
     return ned_to_geodetic(n, e, d, c.home_lat_deg, c.home_lon_deg, c.home_alt_m)
 
 
+def system_status(s: VehicleSnapshot) -> int:
+    """MAV_STATE as PX4 tells it: STANDBY disarmed, ACTIVE armed, CRITICAL armed with a
+    failsafe action in progress; EMERGENCY once a crash was detected."""
+    if s.crashed:
+        return mav.MAV_STATE_EMERGENCY
+    if s.armed:
+        return mav.MAV_STATE_CRITICAL if s.failsafe else mav.MAV_STATE_ACTIVE
+    return mav.MAV_STATE_STANDBY
+
+
 def heartbeat(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
-    status = mav.MAV_STATE_ACTIVE if s.armed else mav.MAV_STATE_STANDBY
+    status = system_status(s)
     return mav.MAVLink_heartbeat_message(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4,
                                          px4.base_mode(s.mode, s.armed), px4.custom_mode(s.mode),
                                          status, 3)

@@ -1,6 +1,6 @@
 """The command protocol: COMMAND_LONG and COMMAND_INT decoded alike, handed to the service that
-registered the command id, answered with one COMMAND_ACK; a client's retry is answered again
-but acted on once.
+registered the command id, answered with one COMMAND_ACK; a client's retry of a command with
+effects is answered again but acted on once, a request for data is answered in full every time.
 
 Which commands exist is up to the services (``commands`` of each, gathered by the link into
 ``link.command_handlers``); an id nobody registered is answered UNSUPPORTED.
@@ -21,7 +21,15 @@ if TYPE_CHECKING:
 DUPLICATE_WINDOW_S = 3.0     # MAVSDK retries a command for about 2 s
 RECENT_MAX = 1024            # remembered commands for retry detection (oldest forgotten first)
 INT32_MAX = 2**31 - 1
-NEVER_DEDUPED = frozenset({mav.MAV_CMD_INJECT_FAILURE})   # idempotent faults that may toggle
+# requests for data: answered, and the data sent, every time (as PX4; MAVSDK asks for
+# AUTOPILOT_VERSION twice within 0.2 s with byte-identical commands)
+REQUESTS = frozenset({
+    mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+    mav.MAV_CMD_GET_HOME_POSITION, mav.MAV_CMD_REQUEST_PROTOCOL_VERSION,
+    mav.MAV_CMD_GET_MESSAGE_INTERVAL, mav.MAV_CMD_SET_MESSAGE_INTERVAL,
+})
+# never taken as a retry: the requests, and idempotent faults that may toggle
+NEVER_DEDUPED = REQUESTS | {mav.MAV_CMD_INJECT_FAILURE}
 
 
 def decode(msg: mav.MAVLink_message) -> CommandArgs:

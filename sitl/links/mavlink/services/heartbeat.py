@@ -1,8 +1,9 @@
 """HEARTBEAT: a ground station's heartbeats in (GCS link loss), the vehicle's out.
 
-The vehicle's heartbeat goes out when the streams see arming or the mode change, and on the
-network thread at least once per wall-clock second whatever the simulation does (a paused or
-lockstep vehicle stays visible).
+The vehicle's heartbeat goes out from the streams every second of sim time (as PX4's in
+lockstep: at a speed factor of 20 a client sees 20 a second) and at once when arming, the mode
+or the system status change; and on the network thread at least once per wall-clock second
+whatever the simulation does (a paused, slow or lockstep vehicle stays visible).
 """
 
 from __future__ import annotations

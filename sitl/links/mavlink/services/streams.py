@@ -16,11 +16,14 @@ from pymavlink.dialects.v20 import common as mav
 from sitl.autopilot.modes import FlightMode
 from sitl.engine.snapshot import VehicleSnapshot
 from sitl.links.mavlink.messages import BUILDERS, DEFAULT_RATES_HZ
-from sitl.links.mavlink.services.base import CommandArgs, Reply, SnapshotFn, as_int
+from sitl.links.mavlink.services.base import (
+    CommandArgs, CommandHandler, Reply, SnapshotFn, as_int,
+)
 
 if TYPE_CHECKING:
     from sitl.links.mavlink.link import MavlinkLink
 
+HEARTBEAT_INTERVAL_US = 1_000_000   # of sim time (the network thread adds a wall-clock floor)
 MAX_DATAGRAM = 1400          # bytes; MAVSDK reads datagrams into a 2048-byte buffer
 Built = dict[int, tuple[mav.MAVLink_message, bytes]]
 
@@ -37,11 +40,15 @@ class StreamService:
         self._next_due_us: dict[int, int] = {}
         self._earliest_due_us = 0
         self.last_snapshot: VehicleSnapshot | None = None
-        self._last_state: tuple[bool, FlightMode] | None = None
+        self._last_state: tuple[bool, FlightMode, bool, bool] | None = None
+        self._next_heartbeat_us = 0
         self.commands = {
             mav.MAV_CMD_SET_MESSAGE_INTERVAL: self._set_interval,
             mav.MAV_CMD_REQUEST_MESSAGE: self._request_message,
-            mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._request_capabilities,
+            mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+                self._once(mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION),
+            mav.MAV_CMD_GET_HOME_POSITION: self._once(mav.MAVLINK_MSG_ID_HOME_POSITION),
+            mav.MAV_CMD_GET_MESSAGE_INTERVAL: self._get_interval,
         }
         self.restore_default_rates()
 
@@ -67,7 +74,7 @@ class StreamService:
 
     def send_due(self, t_us: int, snapshot: SnapshotFn, built: Built | None = None) -> None:
         """Send every stream that is due at sim time t_us (simulation thread); a heartbeat
-        first when arming or the mode changed.  The runtime calls it when ``due(t_us)``
+        first when one second of sim time passed or arming, the mode or the status changed.  The runtime calls it when ``due(t_us)``
         (called otherwise it finds nothing to send).
 
         ``built`` caches this tick's messages across the vehicle's links; the due packets go out
@@ -83,17 +90,21 @@ class StreamService:
             elif earliest is None or nd < earliest:
                 earliest = nd
         snap = None
-        if due or self.last_snapshot is None:
+        beat = t_us >= self._next_heartbeat_us
+        if due or beat or self.last_snapshot is None:
             snap = snapshot()
-            state = (snap.armed, snap.mode)
+            state = (snap.armed, snap.mode, snap.failsafe, snap.crashed)
             changed = state != self._last_state
             self._last_state = state
             self.last_snapshot = snap
-            if changed:
-                self.link.send_heartbeat(snap)  # tell clients about arming and mode changes now
+            if changed or beat:   # every second of sim time (as PX4 in lockstep), and at
+                # once when arming, the mode or the system status changed
+                self.link.send_heartbeat(snap)
+                self._next_heartbeat_us = t_us + HEARTBEAT_INTERVAL_US
         if due and snap is not None:
             earliest = self._send(t_us, due, snap, built if built is not None else {}, earliest)
-        self._earliest_due_us = t_us if earliest is None else earliest
+        nxt = self._next_heartbeat_us
+        self._earliest_due_us = nxt if earliest is None or nxt < earliest else earliest
 
     def _send(self, t_us: int, due: list[int], snap: VehicleSnapshot, cache: Built,
               earliest: int | None) -> int | None:
@@ -157,8 +168,18 @@ class StreamService:
         return Reply(mav.MAV_RESULT_ACCEPTED,
                      lambda snap: self.link.send(BUILDERS[msg_id](snap, self.link.ctx)))
 
-    def _request_capabilities(self, args: CommandArgs) -> Reply:
-        """MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: AUTOPILOT_VERSION after the ACK."""
-        build = BUILDERS[mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION]
-        return Reply(mav.MAV_RESULT_ACCEPTED,
-                     lambda snap: self.link.send(build(snap, self.link.ctx)))
+    def _once(self, msg_id: int) -> CommandHandler:
+        """A command handler that sends message msg_id once after the ACK, every time."""
+        build = BUILDERS[msg_id]
+        return lambda args: Reply(mav.MAV_RESULT_ACCEPTED,
+                                  lambda snap: self.link.send(build(snap, self.link.ctx)))
+
+    def _get_interval(self, args: CommandArgs) -> int | Reply:
+        """MAV_CMD_GET_MESSAGE_INTERVAL: MESSAGE_INTERVAL of message param1 after the ACK
+        (interval -1: not streamed; 0: not a message this vehicle sends)."""
+        msg_id = as_int(args.p[0])
+        if not 0 <= msg_id <= 0xFFFF:
+            return mav.MAV_RESULT_DENIED
+        interval_us = self.intervals_us.get(msg_id, -1 if msg_id in BUILDERS else 0)
+        return Reply(mav.MAV_RESULT_ACCEPTED, lambda snap: self.link.send(
+            mav.MAVLink_message_interval_message(msg_id, interval_us)))
