@@ -16,9 +16,11 @@ from sitl.links.mavlink.services.offboard import OffboardService
 from sitl.links.mavlink.services.params import ParamService
 from sitl.links.mavlink.services.statustext import StatusTextService
 from sitl.links.mavlink.services.streams import StreamService
+from sitl.links.mavlink.services.timesync import TimesyncService
+from sitl.links.mavlink.services.tunes import TuneService
 
 SERVICES: tuple[ServiceFactory, ...] = (
-    HeartbeatService,     # HEARTBEAT in and out, the 1 Hz wall-clock floor
+    HeartbeatService,     # HEARTBEAT in; out each sim second, with a 1 Hz wall floor
     StatusTextService,    # notices as STATUSTEXT (rate-limited), the counters report
     StreamService,        # telemetry at per-message rates; SET_MESSAGE_INTERVAL, REQUEST_MESSAGE
     CommandService,       # COMMAND_LONG / COMMAND_INT: decode, retry dedupe, ACK
@@ -26,6 +28,8 @@ SERVICES: tuple[ServiceFactory, ...] = (
     ParamService,         # PARAM_*, MAV_CMD_PREFLIGHT_STORAGE
     MissionService,       # MISSION_* (mission, geofence, rally), mission start/current, events
     OffboardService,      # SET_POSITION_TARGET_* / SET_ATTITUDE_TARGET -> port.offboard
+    TimesyncService,      # TIMESYNC requests answered on sim time
+    TuneService,          # PLAY_TUNE accepted (nothing to play)
 )
 
 __all__ = ["SERVICES", "CommandArgs", "Reply", "Service", "ServiceFactory"]

@@ -41,6 +41,8 @@ class Service(Protocol):
         ``on_events(events, snapshot)``: the vehicle's new notices and mission events;
         ``on_wall()``: network thread, after every select (at least 20 times a second):
         wall-clock timers.
+        ``ignored``: the message and command ids it takes without any effect (told as
+        "accepts and ignores it" in docs/mavlink-support.md).
     Hooks run in registry order, which is also the order of what they send.  A service that
     needs the control-period clock while it has work (a transfer's timers) asks for it with
     ``link.ticking(hook)``, ``hook(t_us, snapshot)``, and stops with
