@@ -9,7 +9,7 @@ from pathlib import Path
 
 from sitl.config.loader import Scenario
 from sitl.config.schema import HomeConfig
-from sitl.links.mavlink import px4
+from sitl.links.mavlink import forwarding, px4
 from sitl.links.mavlink.boot import BootBeacon
 from sitl.links.mavlink.endpoints import EndpointSpec, UdpEndpoint, open_endpoint
 from sitl.links.mavlink.link import MavlinkLink
@@ -130,6 +130,7 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
                                      inbox, engine.ports[k], tlog,
                                      signing_key=options.signing_key))
             desc.append(f"{spec_i.describe()} (local {ep.local[0]}:{ep.local[1]})")
+        forwarding.join([link for link in links if link.vehicle == k])   # as PX4's -f
         if options.signing_key is not None:
             desc.append("MAVLink 2 signing on")
         n, e, d = member.initial.pos_ned_m

@@ -12,7 +12,8 @@ from collections.abc import Mapping
 
 # per-link counters (MavlinkLink.stats); the "bad" ones are reported in STATUSTEXT and SYS_STATUS
 COUNTERS = ("rx", "tx", "rx_bad", "rx_ignored", "rx_mavlink1", "rx_unknown", "rx_refused",
-            "rx_unsigned", "rx_dropped", "sp_clamped", "handler_errors", "tx_suppressed")
+            "rx_unsigned", "rx_dropped", "sp_clamped", "handler_errors", "tx_suppressed",
+            "tx_forwarded")
 REPORTED = (("bad", "rx_bad"), ("unk", "rx_unknown"), ("ign", "rx_ignored"),
             ("ref", "rx_refused"), ("sig", "rx_unsigned"), ("drop", "rx_dropped"),
             ("clamp", "sp_clamped"), ("err", "handler_errors"))

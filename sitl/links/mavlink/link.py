@@ -22,7 +22,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from sitl.autopilot.notices import Event
 from sitl.engine.snapshot import VehicleSnapshot
-from sitl.links.mavlink import guard, signing
+from sitl.links.mavlink import forwarding, guard, signing
 from sitl.links.mavlink.codec import Encoder
 from sitl.links.mavlink.endpoints import Endpoint, UdpEndpoint
 from sitl.links.mavlink.messages import LinkContext, LinkProfile
@@ -78,6 +78,8 @@ class MavlinkLink:
         self.command_handlers: dict[int, CommandHandler] = {}
         self._dispatch: dict[int, Route] = {}
         self.tick_hooks: tuple[TickHook, ...] = ()
+        self.forward_to: tuple[MavlinkLink, ...] = ()   # the vehicle's other links (forwarding.join)
+        self.seen: set[tuple[int, int]] = set()         # (system, component) heard on this link
         for make in services:
             self._register(make(self))
         self._bind_entry_points()
@@ -133,6 +135,13 @@ class MavlinkLink:
             self.stats["tx"] += 1
             if self.tlog is not None:
                 self.tlog.write(buf)
+
+    def pass_through(self, buf: bytes) -> None:
+        """Network thread: send a message another link received, bytes unchanged (its
+        sender's sequence number and signature), not logged again in the tlog."""
+        with self.lock:
+            self.endpoint.send(buf)
+            self.stats["tx_forwarded"] += 1
 
     def notify(self, events: list[Event], snapshot: SnapshotFn) -> None:
         """Simulation thread: the vehicle's new notices and mission events, to the services."""
@@ -203,6 +212,9 @@ class MavlinkLink:
                 stats["rx_unsigned"] += 1   # unsigned or wrongly signed: never acted on
                 ctx.rx_rejected += 1
                 continue
+            forwarding.saw(self, msg)
+            if self.forward_to:
+                forwarding.forward(self, msg)
             if self.inbox.qsize() >= INBOX_MAX:
                 stats["rx_dropped"] += 1
                 ctx.rx_dropped += 1
