@@ -23,6 +23,7 @@ from sitl.autopilot.failsafe import Action, Failsafes
 from sitl.autopilot.guidance import Guidance
 from sitl.autopilot.mission_executor import MissionExecutor
 from sitl.autopilot.modes import CommandResult, FlightMode, LandedState, Refusal
+from sitl.autopilot.motor_test import MotorTest
 from sitl.autopilot.nav.base import NavContext
 from sitl.autopilot.nav.registry import build_modes
 from sitl.autopilot.nav.rtl import RtlPhases
@@ -55,7 +56,7 @@ class Autopilot:
         # GCS link, battery, GPS, geofence, crash (sitl.autopilot.failsafe)
         self.failsafe = Failsafes(params)
         self.commander = Commander(st, self.guidance, self.failsafe)
-        rtl = RtlPhases(st, self.guidance)
+        rtl = self._rtl = RtlPhases(st, self.guidance)
         self.mission = MissionExecutor(st, self.guidance, rtl, self.commander)
         modes = build_modes(NavContext(st, self.guidance, rtl, self.mission, self.failsafe,
                                        self.commander))
@@ -63,6 +64,7 @@ class Autopilot:
         self._offboard = self.commander.offboard
         self._pending_air_start = False
         self._weight_n = model.mass_kg * model.gravity_mps2   # the model is frozen
+        self.motor_test_run = MotorTest(model.n_rotors, model.max_speed_radps)
 
     # ----------------------------------------------------------------- state the outside reads
     @property
@@ -162,6 +164,8 @@ class Autopilot:
                 self.outbox.post(notice)
         if mission_type == 0:
             self.mission.set_items(items)
+        if mission_type == 2:   # rally points: where Return may go (RTL_TYPE)
+            self._rtl.rally_ne_m = ms.rally_points(items, self.origin)
 
     # ------------------------------------------------------------------------- commands
     def refuse(self, refusal: Refusal, reason: str) -> CommandResult:
@@ -170,7 +174,10 @@ class Autopilot:
 
     def arm(self, force: bool = False) -> CommandResult:
         """Arm on the ground when the pre-arm checks pass (force: anywhere, unchecked)."""
-        return self.commander.arm(force)
+        res = self.commander.arm(force)
+        if res.accepted:
+            self.motor_test_run.stop()
+        return res
 
     def disarm(self, force: bool = False) -> CommandResult:
         """Disarm on the ground (force: anywhere)."""
@@ -218,6 +225,22 @@ class Autopilot:
     def set_home(self, home_ned_m: Sequence[float] | None) -> CommandResult:
         """Move home (None: to the current position)."""
         return self.commander.set_home(home_ned_m)
+
+    def set_roi(self, roi_ne_m: tuple[float, float] | None) -> CommandResult:
+        """Face a region of interest (north, east m) in Mission and Hold; None: no more."""
+        self.guidance.roi_ned_m = roi_ne_m
+        return CommandResult.ok()
+
+    def motor_test(self, rotor: int, fraction: float, duration_s: float) -> CommandResult:
+        """Spin one rotor (from 0, the vehicle file's numbering) at a fraction of its
+        maximum speed for duration_s, disarmed only (fraction 0 stops the test)."""
+        res = self.motor_test_run.start(rotor, fraction, duration_s, self.state.t_s,
+                                        self.state.armed,
+                                        int(self.params["COM_MOT_TEST_EN"]) == 1)
+        if isinstance(res, CommandResult):
+            return self.commander.refuse(res.refusal or Refusal.DENIED, res.reason)
+        self.outbox.post(res)
+        return CommandResult.ok()
 
     def terminate(self) -> CommandResult:
         """Flight termination: rotors off at once, wherever the vehicle is."""
@@ -269,5 +292,7 @@ class Autopilot:
         sp.fill(_NAN)
         if not st.armed:
             sp[SP_KIND] = _KIND_OFF
+            if self.motor_test_run.running:
+                self.motor_test_run.write(t_s, sp)
             return
         st.nav.update(dt_s, height, sp)  # type: ignore[union-attr]

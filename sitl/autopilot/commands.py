@@ -128,6 +128,26 @@ class StartMission:
     first: int = 0
 
 
+@dataclass(frozen=True)
+class SetRoi:
+    """MAV_CMD_DO_SET_ROI_LOCATION / DO_SET_ROI_NONE: face a point (NED m about the origin;
+    None: no region of interest) in Mission and Hold."""
+
+    north_m: float | None = None
+    east_m: float | None = None
+
+
+@dataclass(frozen=True)
+class MotorTest:
+    """MAV_CMD_DO_MOTOR_TEST / ACTUATOR_TEST while disarmed: one rotor (the vehicle file's
+    numbering, from 0) at a fraction of its maximum speed for duration_s of sim time
+    (fraction 0: stop the test)."""
+
+    rotor: int
+    fraction: float
+    duration_s: float
+
+
 Command = (Arm | Disarm | Takeoff | Land | ReturnToLaunch | SetMode | Reposition | ChangeSpeed |
            SetHome | Reboot | Terminate | InjectFailure | Hold | Direct | SetParam | ResetParams |
-           SetMissionCurrent | StartMission)
+           SetMissionCurrent | StartMission | SetRoi | MotorTest)

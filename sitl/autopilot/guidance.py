@@ -30,6 +30,8 @@ _pack_trajectory = struct.Struct("@12d").pack_into
 _F64 = np.dtype(np.float64)
 _NAN = math.nan
 _TAKEOFF = FlightMode.TAKEOFF   # (a module name: cheaper than the class attribute per tick)
+# the modes whose heading a region of interest takes over (PX4's navigator: mission, loiter)
+ROI_MODES = frozenset({FlightMode.MISSION, FlightMode.HOLD})
 
 ARRIVED_RADIUS_M = 0.1  # a climb is complete once the vehicle is this close to its target
 
@@ -44,6 +46,7 @@ class Guidance:
         self.traj: LineTrajectory | None = None
         self.yaw: YawTrajectory | None = None
         self.speed_xy_mps: float | None = None   # horizontal speed (None: MPC_XY_CRUISE)
+        self.roi_ned_m: tuple[float, float] | None = None   # region of interest (north, east)
         # per-tick values derived from the parameters, re-read when params.version moves
         self._limits_cache: tuple[int, bool, float | None, Limits] | None = None
         self._param_version = -1
@@ -126,6 +129,8 @@ class Guidance:
             self._yaw_rate_max_radps = math.radians(self._params["MPC_YAWRAUTO_MAX"])
         if not traj.at_rest:  # (at rest, update neither moves nor reads the limits)
             traj.update(dt_s, self.limits())
+        if self.roi_ned_m is not None:
+            self._face_roi(self.roi_ned_m, yaw)
         yaw.update(dt_s, self._yaw_rate_max_radps)
         (pn, pe, pd), (vn, ve, vd), (an, ae, ad) = traj.pos, traj.vel, traj.acc
         if sp.dtype is _F64 and sp.flags.c_contiguous:  # (the rows of Simulation.setpoints)
@@ -135,6 +140,16 @@ class Guidance:
             sp[:SP_YAWRATE + 1] = (_KIND_TRAJECTORY, pn, pe, pd, vn, ve, vd, an, ae, ad,
                                    yaw.yaw_rad, yaw.rate_radps)
         return True
+
+    def _face_roi(self, roi_ne_m: tuple[float, float], yaw: YawTrajectory) -> None:
+        """Turn towards the region of interest (in the ROI modes, and further away than
+        NAV_ACC_RAD, as PX4's heading update)."""
+        est = self._st.est
+        if est is None or self._st.mode not in ROI_MODES:
+            return
+        dn, de = roi_ne_m[0] - float(est[0]), roi_ne_m[1] - float(est[1])
+        if math.hypot(dn, de) > self._params["NAV_ACC_RAD"]:
+            yaw.set_target(math.atan2(de, dn))
 
     def descend(self, height_m: float, sp: np.ndarray) -> None:
         """Make the vertical part of the setpoint a descent at the landing speed for height_m

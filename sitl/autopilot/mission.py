@@ -25,6 +25,24 @@ NAV_DELAY = 93
 DO_JUMP = 177
 DO_CHANGE_SPEED = 178
 DO_SET_HOME = 179
+DO_SET_ROI_LOCATION = 195
+DO_SET_ROI_NONE = 197
+DO_SET_ROI = 201
+ROI_NONE, ROI_LOCATION = 0, 3            # MAV_ROI modes of DO_SET_ROI's param1
+NAV_RALLY_POINT = 5100
+# camera, gimbal and payload items a bare quadcopter cannot act on: stepped over, each with
+# one notice (PX4 hands them to a camera or gimbal that is not there)
+PAYLOAD_COMMANDS = {
+    181: "DO_SET_RELAY", 183: "DO_SET_SERVO", 187: "DO_SET_ACTUATOR", 196: "DO_SET_ROI_WPNEXT",
+    202: "DO_DIGICAM_CONFIGURE", 203: "DO_DIGICAM_CONTROL", 204: "DO_MOUNT_CONFIGURE",
+    205: "DO_MOUNT_CONTROL", 206: "DO_SET_CAM_TRIGG_DIST", 211: "DO_GRIPPER",
+    214: "DO_SET_CAM_TRIGG_INTERVAL", 220: "DO_MOUNT_CONTROL_QUAT", 530: "SET_CAMERA_MODE",
+    531: "SET_CAMERA_ZOOM", 532: "SET_CAMERA_FOCUS", 1000: "DO_GIMBAL_MANAGER_PITCHYAW",
+    1001: "DO_GIMBAL_MANAGER_CONFIGURE", 2000: "IMAGE_START_CAPTURE",
+    2001: "IMAGE_STOP_CAPTURE", 2003: "DO_TRIGGER_CONTROL", 2500: "VIDEO_START_CAPTURE",
+    2501: "VIDEO_STOP_CAPTURE", 30001: "PAYLOAD_PREPARE_DEPLOY",
+    30002: "PAYLOAD_CONTROL_DEPLOY", 42600: "DO_WINCH",
+}
 NAV_COMMANDS = {NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_RETURN_TO_LAUNCH, NAV_LAND,
                 NAV_TAKEOFF, NAV_DELAY}
 POSITION_COMMANDS = {NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_TAKEOFF}
@@ -85,6 +103,12 @@ def validate_item(item: MissionItem) -> str | None:
                 return "INVALID_PARAM5_X"
             if not -180e7 <= item.y <= 180e7:
                 return "INVALID_PARAM6_Y"
+    if item.command == DO_SET_ROI_LOCATION or (item.command == DO_SET_ROI
+                                                 and item.param1 == ROI_LOCATION):
+        if not -90e7 <= item.x <= 90e7:
+            return "INVALID_PARAM5_X"
+        if not -180e7 <= item.y <= 180e7:
+            return "INVALID_PARAM6_Y"
     if item.command == DO_JUMP and not (math.isfinite(item.param1) and item.param1 >= 0):
         return "INVALID_PARAM1"
     if item.command == DO_JUMP and not math.isfinite(item.param2):
@@ -113,6 +137,22 @@ def item_ned(it: MissionItem, pos_ned_m: np.ndarray, home_ned_m: np.ndarray,
     else:
         d = alt0 - it.z
     return np.array([n, e, d])
+
+
+def _lat_lon_ok(it: MissionItem) -> bool:
+    return -90e7 <= it.x <= 90e7 and -180e7 <= it.y <= 180e7
+
+
+def rally_points(items: list[MissionItem], origin: tuple[float, float, float]
+                 ) -> list[tuple[float, float]]:
+    """North, east (m about the origin) of the usable NAV_RALLY_POINT items of a rally plan."""
+    lat0, lon0, alt0 = origin
+    out = []
+    for it in items:
+        if it.command == NAV_RALLY_POINT and _lat_lon_ok(it) and (it.x or it.y):
+            n, e, _ = geodetic_to_ned(it.x * 1e-7, it.y * 1e-7, alt0, lat0, lon0, alt0)
+            out.append((float(n), float(e)))
+    return out
 
 
 @dataclass

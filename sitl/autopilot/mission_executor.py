@@ -3,8 +3,10 @@ item, steering the shared Guidance, and posts MissionReached / MISSION_CHANGED a
 
 Position items (waypoint, loiter, takeoff, delay) fly a line to their point and wait there
 (acceptance radius, hold time); NAV_LAND and NAV_RETURN_TO_LAUNCH end on the ground; DO_JUMP,
-DO_CHANGE_SPEED and DO_SET_HOME take no time, so several of them (up to MAX_INSTANT_ITEMS)
-run in one tick.  Unknown commands are stepped over (reported as reached).
+DO_CHANGE_SPEED, DO_SET_HOME and the region-of-interest items (DO_SET_ROI_LOCATION,
+DO_SET_ROI_NONE, DO_SET_ROI) take no time, so several of them (up to MAX_INSTANT_ITEMS) run in
+one tick.  Camera, gimbal and payload items are stepped over with one notice each; other
+unknown commands are stepped over (reported as reached).
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ class MissionExecutor:
         self._takeoff_first = False                # climbing before the first item
         self._jumps: dict[int, int] = {}           # DO_JUMP item -> repeats left
         self._land_phase = False
+        self._skipped_told: set[int] = set()       # payload items already said skipped
         state.outbox.post(MISSION_CHANGED)         # MISSION_CURRENT is due
 
     # ------------------------------------------------------------------------ the outside
@@ -73,6 +76,7 @@ class MissionExecutor:
         self._item_started = None
         self._unlim_reached = None
         self._jumps.clear()
+        self._skipped_told.clear()
         self._st.outbox.post(MISSION_CHANGED)
         if self._st.mode is FlightMode.MISSION and not self.items:
             self._commands.hold()
@@ -290,5 +294,23 @@ class MissionExecutor:
                 self._commands.set_home(None)
             else:
                 self._commands.set_home(self.item_ned(it))
+        elif cmd in (ms.DO_SET_ROI_LOCATION, ms.DO_SET_ROI_NONE, ms.DO_SET_ROI):
+            self._region_of_interest(it)
+        elif cmd in ms.PAYLOAD_COMMANDS and self.seq not in self._skipped_told:
+            self._skipped_told.add(self.seq)   # (<= 50 characters: one STATUSTEXT)
+            self._st.outbox.post(Notice(Severity.INFO, f"Item {self.seq}: "
+                                                       f"{ms.PAYLOAD_COMMANDS[cmd]} skipped"))
         self._advance()
         return True
+
+    def _region_of_interest(self, it: ms.MissionItem) -> None:
+        """DO_SET_ROI_LOCATION (a point; none given: no change), DO_SET_ROI_NONE, DO_SET_ROI
+        with MAV_ROI_LOCATION or MAV_ROI_NONE (other ROI modes: ignored)."""
+        location = it.command == ms.DO_SET_ROI_LOCATION or \
+            (it.command == ms.DO_SET_ROI and it.param1 == ms.ROI_LOCATION)
+        if location and (it.x or it.y):
+            n, e, _ = self.item_ned(it)
+            self._guidance.roi_ned_m = (float(n), float(e))
+        elif it.command == ms.DO_SET_ROI_NONE or \
+                (it.command == ms.DO_SET_ROI and it.param1 == ms.ROI_NONE):
+            self._guidance.roi_ned_m = None

@@ -64,6 +64,10 @@ def execute(sim: Simulation, i: int, cmd: c.Command) -> CommandResult:
             if ap.plan.items[0] and 0 < first < len(ap.plan.items[0]):
                 ap.set_mission_current(first)
             return ap.set_mode(FlightMode.MISSION)
+        case c.SetRoi(north_m=n, east_m=e):
+            return ap.set_roi(None if n is None or e is None else (n, e))
+        case c.MotorTest(rotor=rotor, fraction=fraction, duration_s=duration):
+            return ap.motor_test(rotor, fraction, duration)
     return CommandResult.refuse(Refusal.UNSUPPORTED, f"unsupported command {cmd!r}")
 
 

@@ -8,12 +8,14 @@ here and one line below: see ``base.Service`` for what it provides.
 from __future__ import annotations
 
 from sitl.links.mavlink.services.action import ActionService
+from sitl.links.mavlink.services.actuators import ActuatorTestService
 from sitl.links.mavlink.services.base import CommandArgs, Reply, Service, ServiceFactory
 from sitl.links.mavlink.services.commands import CommandService
 from sitl.links.mavlink.services.heartbeat import HeartbeatService
 from sitl.links.mavlink.services.missions import MissionService
 from sitl.links.mavlink.services.offboard import OffboardService
 from sitl.links.mavlink.services.params import ParamService
+from sitl.links.mavlink.services.roi import RoiService
 from sitl.links.mavlink.services.statustext import StatusTextService
 from sitl.links.mavlink.services.streams import StreamService
 from sitl.links.mavlink.services.timesync import TimesyncService
@@ -30,6 +32,8 @@ SERVICES: tuple[ServiceFactory, ...] = (
     OffboardService,      # SET_POSITION_TARGET_* / SET_ATTITUDE_TARGET -> port.offboard
     TimesyncService,      # TIMESYNC requests answered on sim time
     TuneService,          # PLAY_TUNE accepted (nothing to play)
+    RoiService,           # DO_SET_ROI_LOCATION / _NONE / DO_SET_ROI -> face a point
+    ActuatorTestService,  # DO_MOTOR_TEST / ACTUATOR_TEST while disarmed
 )
 
 __all__ = ["SERVICES", "CommandArgs", "Reply", "Service", "ServiceFactory"]
