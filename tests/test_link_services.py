@@ -120,19 +120,22 @@ def test_broadcasts_cross_to_the_other_link_and_targeted_messages_do_not(vehicle
 
 async def _mavsdk_version_twice_and_a_text(address: str) -> list:
     mavsdk, system = await connect_autopilot(address)
-    info = InfoAsync(system)
-    versions = [await info.get_version(), await info.get_version()]
-    await ServerUtilityAsync(system).send_status_text(StatusTextType.INFO, "hello from MAVSDK")
-    del mavsdk
-    return versions
+    info, util = InfoAsync(system), ServerUtilityAsync(system)
+    try:
+        versions = [await info.get_version(), await info.get_version()]
+        await util.send_status_text(StatusTextType.INFO, "hello from MAVSDK")
+        return [(v.flight_sw_major, v.flight_sw_minor, v.flight_sw_patch) for v in versions]
+    finally:   # now, on this thread: left to the garbage collector it may run on any thread
+        info.destroy()
+        util.destroy()
+        mavsdk.destroy()
 
 
 def test_mavsdk_get_version_twice_and_its_statustext_reaches_the_gcs(vehicle, mavlink):
     gcs = mavlink(vehicle.pymavlink_address)
     gcs.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
     mark = gcs.mark()
-    versions = asyncio.run(asyncio.wait_for(
+    fields = asyncio.run(asyncio.wait_for(
         _mavsdk_version_twice_and_a_text(vehicle.mavsdk_address), 60.0))
-    fields = [(v.flight_sw_major, v.flight_sw_minor, v.flight_sw_patch) for v in versions]
     assert len(fields) == 2 and fields[0] == fields[1] and fields[0][0] > 0, fields
     gcs.expect("STATUSTEXT", lambda m: m.text == "hello from MAVSDK", 5.0, mark)

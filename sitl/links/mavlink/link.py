@@ -78,7 +78,7 @@ class MavlinkLink:
         self.command_handlers: dict[int, CommandHandler] = {}
         self._dispatch: dict[int, Route] = {}
         self.tick_hooks: tuple[TickHook, ...] = ()
-        self.forward_to: tuple[MavlinkLink, ...] = ()   # the vehicle's other links (forwarding.join)
+        self.forward_to: tuple[MavlinkLink, ...] = ()   # the vehicle's other links (forwarding)
         self.seen: set[tuple[int, int]] = set()         # (system, component) heard on this link
         for make in services:
             self._register(make(self))

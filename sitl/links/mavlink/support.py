@@ -36,8 +36,9 @@ class _NoEndpoint:
 def _link(services: Sequence[ServiceFactory]) -> MavlinkLink:
     ctx = LinkContext(sysid=1, motor_order=[0, 1, 2, 3], wall_epoch_us=0, home_alt_m=0.0,
                       home_lat_deg=0.0, home_lon_deg=0.0)
-    return MavlinkLink(_NoEndpoint(), "doc", 0, 1, LinkProfile.NORMAL, ctx,  # type: ignore[arg-type]
-                       SimpleQueue(), None, services=services)  # type: ignore[arg-type]
+    endpoint: Any = _NoEndpoint()
+    return MavlinkLink(endpoint, "doc", 0, 1, LinkProfile.NORMAL, ctx, SimpleQueue(),
+                       None, services=services)  # type: ignore[arg-type]
 
 
 def _command_names() -> dict[int, str]:

@@ -74,8 +74,8 @@ class StreamService:
 
     def send_due(self, t_us: int, snapshot: SnapshotFn, built: Built | None = None) -> None:
         """Send every stream that is due at sim time t_us (simulation thread); a heartbeat
-        first when one second of sim time passed or arming, the mode or the status changed.  The runtime calls it when ``due(t_us)``
-        (called otherwise it finds nothing to send).
+        first when one second of sim time passed or arming, the mode or the status changed.
+        The runtime calls it when ``due(t_us)`` (called otherwise it finds nothing to send).
 
         ``built`` caches this tick's messages across the vehicle's links; the due packets go out
         together in as few datagrams as fit (MAVLink allows several packets per datagram).
