@@ -19,7 +19,9 @@ from sitl.links.mavlink.messages import heartbeat
 if TYPE_CHECKING:
     from sitl.links.mavlink.link import MavlinkLink
 
-HEARTBEAT_PERIOD_S = 1.0
+# the wall-clock floor: checked after every select of the network thread (<= 50 ms apart), so
+# 0.95 s keeps it at one heartbeat per wall second or more
+HEARTBEAT_PERIOD_S = 0.95
 
 
 class HeartbeatService:
