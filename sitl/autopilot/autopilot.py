@@ -228,7 +228,7 @@ class Autopilot:
 
     def set_roi(self, roi_ne_m: tuple[float, float] | None) -> CommandResult:
         """Face a region of interest (north, east m) in Mission and Hold; None: no more."""
-        self.guidance.roi_ned_m = roi_ne_m
+        self.guidance.roi_ne_m = roi_ne_m
         return CommandResult.ok()
 
     def motor_test(self, rotor: int, fraction: float, duration_s: float) -> CommandResult:

@@ -46,7 +46,7 @@ class Guidance:
         self.traj: LineTrajectory | None = None
         self.yaw: YawTrajectory | None = None
         self.speed_xy_mps: float | None = None   # horizontal speed (None: MPC_XY_CRUISE)
-        self.roi_ned_m: tuple[float, float] | None = None   # region of interest (north, east)
+        self.roi_ne_m: tuple[float, float] | None = None   # region of interest (north, east)
         # per-tick values derived from the parameters, re-read when params.version moves
         self._limits_cache: tuple[int, bool, float | None, Limits] | None = None
         self._param_version = -1
@@ -129,8 +129,8 @@ class Guidance:
             self._yaw_rate_max_radps = math.radians(self._params["MPC_YAWRAUTO_MAX"])
         if not traj.at_rest:  # (at rest, update neither moves nor reads the limits)
             traj.update(dt_s, self.limits())
-        if self.roi_ned_m is not None:
-            self._face_roi(self.roi_ned_m, yaw)
+        if self.roi_ne_m is not None:
+            self._face_roi(self.roi_ne_m, yaw)
         yaw.update(dt_s, self._yaw_rate_max_radps)
         (pn, pe, pd), (vn, ve, vd), (an, ae, ad) = traj.pos, traj.vel, traj.acc
         if sp.dtype is _F64 and sp.flags.c_contiguous:  # (the rows of Simulation.setpoints)

@@ -310,7 +310,7 @@ class MissionExecutor:
             (it.command == ms.DO_SET_ROI and it.param1 == ms.ROI_LOCATION)
         if location and (it.x or it.y):
             n, e, _ = self.item_ned(it)
-            self._guidance.roi_ned_m = (float(n), float(e))
+            self._guidance.roi_ne_m = (float(n), float(e))
         elif it.command == ms.DO_SET_ROI_NONE or \
                 (it.command == ms.DO_SET_ROI and it.param1 == ms.ROI_NONE):
-            self._guidance.roi_ned_m = None
+            self._guidance.roi_ne_m = None

@@ -44,8 +44,10 @@ class RtlPhases:
         rtl_type = int(self._st.params["RTL_TYPE"])
         if not self.rally_ne_m or rtl_type == 2:
             return None
+
         def dist(p: tuple[float, float]) -> float:
             return math.hypot(p[0] - pos_ne_m[0], p[1] - pos_ne_m[1])
+
         rally = min(self.rally_ne_m, key=dist)
         home = self._st.home_ned_m
         if rtl_type == 1 or dist(rally) < dist((float(home[0]), float(home[1]))):
