@@ -14,14 +14,14 @@ import sys
 import traceback
 from collections.abc import Callable, Sequence
 from enum import IntEnum
-from queue import Empty, SimpleQueue
+from queue import SimpleQueue
 from typing import Any, Protocol
 
 from sitl.autopilot.modes import Severity
 from sitl.config.loader import Scenario
 from sitl.engine.port import VehiclePort
 from sitl.engine.simulation import Simulation, StepHook
-from sitl.engine.timeline import Timeline
+from sitl.engine.timeline import T_EPS_S, Timeline
 
 TickHook = Callable[[Simulation], None]
 
@@ -92,11 +92,8 @@ class Engine:
         """Hand every queued item to its handler; a handler that raises is counted and
         reported once, and the flight goes on."""
         inbox = self.inbox
-        while True:
-            try:
-                handler, item = inbox.get_nowait()
-            except Empty:
-                return
+        while not inbox.empty():   # (one consumer: not empty means get_nowait has an item)
+            handler, item = inbox.get_nowait()
             try:
                 handler.handle(item)
             except Exception as exc:  # a bad message must never stop the flight
@@ -129,9 +126,10 @@ class Engine:
         fewer; returns the steps done.  The timeline applies at a period's start, the
         offboard streams are judged and the tick hooks run at its end."""
         sim = self.sim
-        if sim.phase == 0:
+        phase = sim.phase
+        if phase == 0 and self.timeline.due_s <= sim.t_us * 1e-6 + T_EPS_S:
             self.timeline.apply(sim, self.ports)
-        n = sim.control_div - sim.phase
+        n = sim.control_div - phase
         if limit is not None:
             n = min(n, limit)
         if n <= 0:
@@ -139,20 +137,24 @@ class Engine:
         sim.step(n, self._step_hook)
         if sim.phase == 0:
             for port in self.ports:
-                port.judge_offboard()
+                if port.offboard_watches:   # (the call only for a vehicle with a stream)
+                    port.judge_offboard()
             for _, _, hook in self._tick_hooks:
                 hook(sim)
         return n
 
     def step(self, n: int) -> None:
         """Advance exactly n physics steps (inbox drained before each period's part)."""
+        inbox = self.inbox
         while n > 0:
-            self.drain_inbox()
+            if not inbox.empty():
+                self.drain_inbox()
             n -= self.advance(n)
 
     def run_until(self, t_us: int) -> None:
         """Advance until sim time reaches t_us (the last step may end past it)."""
-        sim = self.sim
+        sim, inbox = self.sim, self.inbox
         while sim.t_us < t_us:
-            self.drain_inbox()
+            if not inbox.empty():   # (a free-running flight: no call per period for nothing)
+                self.drain_inbox()
             self.advance(-(-(t_us - sim.t_us) // sim.physics_dt_us))

@@ -36,7 +36,8 @@ class VehiclePort:
         self._engine = engine
         self._sim = engine.sim
         self.index = index
-        self._watches: dict[Hashable, OffboardWatch] = {}
+        # offboard stream liveness per source (read by the engine: judged only when any)
+        self.offboard_watches: dict[Hashable, OffboardWatch] = {}
         self._clamp_told: set[str] = set()     # say each clamp once, not 20 times a second
         self._ignored_told: set[str] = set()
 
@@ -142,9 +143,9 @@ class VehiclePort:
             if what not in self._clamp_told:
                 self._clamp_told.add(what)
                 self.notify(f"Offboard setpoint clamped: {what}")
-        watch = self._watches.get(source)
+        watch = self.offboard_watches.get(source)
         if watch is None:
-            watch = self._watches[source] = OffboardWatch(
+            watch = self.offboard_watches[source] = OffboardWatch(
                 clock if clock is not None else lambda: self._sim.t_s)
         watch.seen()
         ap.offboard_setpoint(row)
@@ -161,12 +162,12 @@ class VehiclePort:
 
     def judge_offboard(self) -> None:
         """Once per control period: is any source's stream alive / fit to start Offboard?"""
-        if not self._watches:
+        if not self.offboard_watches:
             return
         ap = self._sim.autopilots[self.index]
         loss_s = ap.params["COM_OF_LOSS_T"]
         alive = start_ok = False
-        for watch in self._watches.values():
+        for watch in self.offboard_watches.values():
             a, s = watch.state(loss_s)
             alive, start_ok = alive or a, start_ok or s
         ap.set_offboard_signal(alive, start_ok)

@@ -61,6 +61,7 @@ class Simulation:
         self.t_us = 0
         self.physics_dt_us = physics_dt_us
         self.control_div = control_div
+        self.control_dt_us = physics_dt_us * control_div   # (fixed: both are)
         self.bodies = RigidBodies(models, integrator)
         self.models = tuple(models)
         self.params = list(params)
@@ -104,7 +105,9 @@ class Simulation:
         self._home_geo: dict[int, tuple] = {}
         self._prev_vel = self.bodies.state[:, VEL].copy()
         self._accel_ned = np.zeros((n, 3))
-        self._phase = 0                # physics steps done in the current control period
+        # physics steps already done in the current control period (0: at a boundary); read
+        # once or twice a period by the engine, so a plain attribute (read-only by convention)
+        self.phase = 0
         self.physics_steps = 0
         self.rotor_health = np.ones((n, r))
         self._faulty = False
@@ -161,15 +164,6 @@ class Simulation:
         return self.t_us * 1e-6
 
     @property
-    def phase(self) -> int:
-        """Physics steps already done in the current control period (0: at a boundary)."""
-        return self._phase
-
-    @property
-    def control_dt_us(self) -> int:
-        return self.physics_dt_us * self.control_div
-
-    @property
     def truth(self) -> np.ndarray:
         """The true state (N, STATE_DIM); read-only by convention."""
         return self.bodies.state
@@ -178,9 +172,9 @@ class Simulation:
         """Advance exactly n physics steps; the control phase runs at each period boundary."""
         dt_s = self.physics_dt_us * 1e-6
         while n > 0:
-            if self._phase == 0:
+            if self.phase == 0:
                 self._control_phase()
-            k = min(n, self.control_div - self._phase)
+            k = min(n, self.control_div - self.phase)
             if step_hook is None:
                 self.bodies.step(dt_s, k)
                 self.t_us += k * self.physics_dt_us
@@ -192,9 +186,9 @@ class Simulation:
                     self.physics_steps += 1
                     step_hook(self)
             n -= k
-            self._phase += k
-            if self._phase == self.control_div:
-                self._phase = 0
+            self.phase += k
+            if self.phase == self.control_div:
+                self.phase = 0
                 vel = self.bodies.state[:, VEL]
                 self._accel_ned[:] = (vel - self._prev_vel) / (self.control_dt_us * 1e-6)
                 self._prev_vel[:] = vel
@@ -216,7 +210,7 @@ class Simulation:
                        self.ctrl_mem, dt_ctrl_s, self.bodies.rotor_speed_radps, self.ctrl_out)
         if self._faulty:  # a failed or degraded motor spins at a fraction of its command
             self.bodies.rotor_speed_radps *= self.rotor_health
-        armed = np.fromiter([ap.armed for ap in self.autopilots], np.bool_, self.n)
+        armed = np.fromiter([ap.state.armed for ap in self.autopilots], np.bool_, self.n)
         self.battery.update(dt_ctrl_s, self.bodies.rotor_speed_radps, self._cm, armed)
 
     def set_rotor_health(self, i: int, rotor: int, factor: float) -> None:

@@ -6,6 +6,8 @@ paced or in lockstep."""
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -93,6 +95,8 @@ class Timeline:
         self.extra_force_frd_n = np.zeros((n, 3))
         self.extra_moment_frd_nm = np.zeros((n, 3))
         self._forces_on = bool(self._disturbances) or self.wind is not None
+        self.due_s = -math.inf   # apply() has nothing to do before this sim time (s)
+        self._update_due()
 
     def inject(self, i: int, force_frd_n: Sequence[float] | None = None,
                moment_frd_nm: Sequence[float] | None = None) -> None:
@@ -102,6 +106,18 @@ class Timeline:
         if moment_frd_nm is not None:
             self.extra_moment_frd_nm[i] = moment_frd_nm
         self._forces_on = True
+        self._update_due()
+
+    def _update_due(self) -> None:
+        """When apply() next has work: the next entry's or fault's time, always while forces
+        act (the engine skips the call before it: one check instead of a call per period)."""
+        if self._forces_on:
+            self.due_s = -math.inf
+            return
+        entry = self._entries[self._next].t if self._next < len(self._entries) else math.inf
+        fault = (self._faults[self._next_fault].t if self._next_fault < len(self._faults)
+                 else math.inf)
+        self.due_s = min(entry, fault)
 
     def apply(self, sim: Simulation, ports: Sequence["VehiclePort"]) -> None:
         """Call at a control-period boundary, before the control tick; entries reach their
@@ -125,6 +141,7 @@ class Timeline:
                 apply_fault(ports[i], f)
         if self._forces_on:
             self._apply_forces(sim, t)
+        self._update_due()
 
     def _apply_forces(self, sim: Simulation, t: float) -> None:
         force = self.extra_force_frd_n.copy()
