@@ -60,6 +60,21 @@ def _types(types: str | Iterable[str] | None) -> frozenset[str] | None:
     return frozenset((types,) if isinstance(types, str) else types)
 
 
+def joined_texts(statustexts: Iterable[Any]) -> list[str]:
+    """STATUSTEXT messages as texts: a chunked one (id > 0) ends with its first chunk shorter
+    than the 50-character field."""
+    out: list[str] = []
+    chunks: dict[int, list[str]] = {}
+    for m in statustexts:
+        if m.id == 0:
+            out.append(m.text)
+            continue
+        chunks.setdefault(m.id, []).append(m.text)
+        if len(m.text) < 50:
+            out.append("".join(chunks.pop(m.id)))
+    return out
+
+
 class MavlinkClient:
     """A pymavlink connection whose reader thread keeps every message, in order, with its
     arrival time.  Nothing is consumed: waits search the log from a mark."""
@@ -204,9 +219,10 @@ class MavlinkClient:
         return [rx for rx in window if wanted is None or rx.msg.get_type() in wanted]
 
     def texts(self, since: int | None = None) -> list[str]:
-        """STATUSTEXT texts that arrived since the index (default: the mark)."""
-        return [m.text for m in self.messages("STATUSTEXT",
-                                              since=self.cursor if since is None else since)]
+        """STATUSTEXT texts that arrived since the index (default: the mark), MAVLink 2 chunks
+        (id, chunk_seq) joined as a ground station shows them."""
+        return joined_texts(self.messages("STATUSTEXT",
+                                          since=self.cursor if since is None else since))
 
     def expect_text(self, start: str, timeout: float = 5.0, since: int | None = None) -> Any:
         return self.expect("STATUSTEXT", lambda m: m.text.startswith(start), timeout, since,

@@ -45,15 +45,7 @@ class Link:
     @property
     def texts(self) -> list[str]:
         """Every STATUSTEXT, MAVLink 2 chunks (id, chunk_seq) joined."""
-        out, chunks = [], {}
-        for m in self.c.messages("STATUSTEXT"):
-            if m.id == 0:
-                out.append(m.text)
-                continue
-            chunks.setdefault(m.id, []).append(m.text)
-            if len(m.text) < 50:
-                out.append("".join(chunks.pop(m.id)))
-        return out
+        return self.c.texts(since=0)
 
     @property
     def counters(self) -> dict[str, int]:

@@ -11,6 +11,7 @@ import time
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as M  # noqa: E402
 
+from conftest import joined_texts  # noqa: E402
 from live_vehicle import live_vehicle  # noqa: E402
 from zenoh_helpers import Watcher, free_tcp_port  # noqa: E402
 
@@ -29,7 +30,7 @@ def _from(sysid: int):
 
 
 def _texts(mav, sysid: int) -> list[str]:
-    return [m.text for m in mav.messages("STATUSTEXT", _from(sysid))]
+    return joined_texts(mav.messages("STATUSTEXT", _from(sysid)))
 
 
 def _last(mav, kind: str, sysid: int):
@@ -89,7 +90,7 @@ def test_an_out_of_limit_setpoint_is_clamped_alike_over_mavlink_zenoh_and_the_ap
             w.close()
     for s in (1, 2):
         assert targets[s] is not None and targets[s].vx == api_vx      # the same clamp
-        assert texts[s].count(CLAMP_TEXT[:50]) == 1, texts[s]   # the same words (50 a frame)
+        assert texts[s].count(CLAMP_TEXT) == 1, texts[s]        # the same words (2 chunks)
     assert CLAMP_TEXT in notices                                         # Zenoh hears it too
 
 
