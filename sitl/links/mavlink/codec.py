@@ -55,6 +55,18 @@ class Encoder(mav.MAVLink):
         self.total_bytes_sent += len(buf)
         return buf
 
+    def frame(self, msg_id: int, crc_extra: int, payload: bytes) -> bytes:
+        """An unsigned MAVLink 2 frame of a packed payload (trailing zeros trimmed), with this
+        encoder's next sequence number: bulk data without a message object per frame."""
+        payload = payload.rstrip(b"\0") or payload[:1]
+        header = _HEADER.pack(0xFD, len(payload), 0, 0, self.seq, self.srcSystem,
+                              self.srcComponent, msg_id & 0xFFFF, msg_id >> 16)
+        crc = mcrf4xx(_CRC_EXTRA[crc_extra], mcrf4xx(payload, mcrf4xx(header[1:], 0xFFFF)))
+        self.seq = (self.seq + 1) % 256
+        self.total_packets_sent += 1
+        self.total_bytes_sent += len(header) + len(payload) + 2
+        return b"".join((header, payload, crc.to_bytes(2, "little")))
+
     def resequence(self, packet: bytes, crc_extra: int) -> bytes:
         """The same unsigned packet with this encoder's next sequence number."""
         body = b"".join((packet[1:4], bytes((self.seq,)), packet[5:-2]))

@@ -134,6 +134,26 @@ class MavlinkLink:
             if self.tlog is not None:
                 self.tlog.write(buf)
 
+    def send_payloads(self, msg_id: int, crc_extra: int, payloads: Sequence[bytes],
+                      batch_bytes: int = 1400) -> None:
+        """Send many messages of one id from packed payloads (bulk data), several frames per
+        datagram up to batch_bytes (MAVSDK reads 2048-byte datagrams), each in the tlog.
+        Unsigned links only: a signing link sends message objects with ``send``."""
+        assert self.signing_key is None
+        out = bytearray()
+        with self.lock:
+            for p in payloads:
+                buf = self.encoder.frame(msg_id, crc_extra, p)
+                if len(out) + len(buf) > batch_bytes:
+                    self.endpoint.send(bytes(out))
+                    out.clear()
+                out += buf
+                if self.tlog is not None:
+                    self.tlog.write(buf)
+            if out:
+                self.endpoint.send(bytes(out))
+            self.stats["tx"] += len(payloads)
+
     def notify(self, events: list[Event], snapshot: SnapshotFn) -> None:
         """Simulation thread: the vehicle's new notices and mission events, to the services."""
         for hook in self._event_hooks:

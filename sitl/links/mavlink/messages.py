@@ -10,6 +10,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
+from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mav
 
@@ -40,6 +41,7 @@ class LinkContext:
     home_alt_m: float           # AMSL of the NED origin
     home_lat_deg: float
     home_lon_deg: float
+    log_root: Path | None = None   # the vehicle's directory: its ULogs are in log_root/log/
     rx_errors: int = 0
     rx_total: int = 0
     rx_refused: int = 0       # content refused (bad values, unknown names); SYS_STATUS count1

@@ -11,6 +11,7 @@ from sitl.links.mavlink.services.action import ActionService
 from sitl.links.mavlink.services.base import CommandArgs, Reply, Service, ServiceFactory
 from sitl.links.mavlink.services.commands import CommandService
 from sitl.links.mavlink.services.heartbeat import HeartbeatService
+from sitl.links.mavlink.services.logs import LogService
 from sitl.links.mavlink.services.missions import MissionService
 from sitl.links.mavlink.services.offboard import OffboardService
 from sitl.links.mavlink.services.params import ParamService
@@ -26,6 +27,7 @@ SERVICES: tuple[ServiceFactory, ...] = (
     ParamService,         # PARAM_*, MAV_CMD_PREFLIGHT_STORAGE
     MissionService,       # MISSION_* (mission, geofence, rally), mission start/current, events
     OffboardService,      # SET_POSITION_TARGET_* / SET_ATTITUDE_TARGET -> port.offboard
+    LogService,           # LOG_REQUEST_LIST / _DATA / _END, LOG_ERASE: the vehicle's ULogs
 )
 
 __all__ = ["SERVICES", "CommandArgs", "Reply", "Service", "ServiceFactory"]
