@@ -96,7 +96,13 @@ def _add_run_parser(sub) -> None:
     run.add_argument("-v", "--verbose", action="store_true",
                      help="print every STATUSTEXT (arming, modes, failsafes, ...) and the "
                      "mission's progress with its sim time, like PX4's console")
-    run.add_argument("--log", metavar="DIR", help="write a .tlog of every message in and out")
+    run.add_argument("--log", metavar="DIR", help="write a .tlog of every message in and out "
+                     "and a ULog per flight (DIR/vehicleN/log/DATE/TIME.ulg)")
+    run.add_argument("--log-from-boot", action="store_true",
+                     help="start the first ULog at boot, not at arming (PX4's SDLOG_MODE 1)")
+    run.add_argument("--tlog-wall-time", action="store_true",
+                     help="stamp .tlog records with the wall clock (default: the run's start "
+                     "plus sim time, the flight's own time axis)")
     run.add_argument("--link", action="append", default=[], metavar="URL",
                      help="add a link: udpout:HOST:PORT, udpin:HOST:PORT or tcpin:HOST:PORT "
                      "(e.g. tcpin:127.0.0.1:5760 for MAVProxy's tcp:127.0.0.1:5760)")

@@ -139,6 +139,7 @@ def _build(args: argparse.Namespace, scenario, links, signing_key,
         lockstep=args.lockstep or (zen is not None and zen.lockstep), home=args.home,
         extra_links=links,
         log_dir=Path(args.log) if args.log else None, duration_s=args.duration,
+        log_from_boot=args.log_from_boot, tlog_wall_time=args.tlog_wall_time,
         signing_key=signing_key,
         ports=LinkPorts(args.api_port_base, args.api_local_base, args.gcs_port,
                         args.gcs_local_base, args.bind))

@@ -37,6 +37,7 @@ class Runtime:
         self.end_us = end_us
         self.stop_event = threading.Event()
         self.world = None   # other vehicles' states (a Zenoh world), when there is one
+        self.logs: list = []   # flight logs closed with the links (anything with close())
         self._by_vehicle: dict[int, list[tuple[MavlinkLink, Reader]]] = {}
         for link in links:   # each link reads its vehicle's notices for itself
             self._by_vehicle.setdefault(link.vehicle, []).append(
@@ -153,3 +154,5 @@ class Runtime:
             link.endpoint.close()
             if link.tlog is not None:
                 link.tlog.close()
+        for log in self.logs:
+            log.close()

@@ -16,6 +16,7 @@ from sitl.links.mavlink.link import MavlinkLink
 from sitl.links.mavlink.messages import LinkContext, LinkProfile
 from sitl.links.tlog import TlogWriter
 from sitl.output.logfile import LogAlarm
+from sitl.output.ulog import SystemInfo, ULogRecorder, vehicle_dir
 from sitl.engine.build import (
     MAX_MAVLINK_SYSID, RunSettings, build_fleet, default_vehicle, fleet_members,
     warm_up_kernels,
@@ -54,6 +55,8 @@ class RunOptions:
     gcs_link: bool = True
     duration_s: float | None = None   # stop after this much simulated time
     signing_key: bytes | None = dataclasses.field(default=None, repr=False)  # MAVLink 2 signing
+    log_from_boot: bool = False       # the first ULog starts at boot (PX4's SDLOG_MODE 1)
+    tlog_wall_time: bool = False      # .tlog stamps: wall clock (default: epoch + sim time)
 
 
 def _clock_kind(options: RunOptions) -> ClockKind:
@@ -100,13 +103,16 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
     links: list[MavlinkLink] = []
     lines: list[str] = []
     tlogs: list[tuple[TlogWriter, int]] = []
+    log_dir = options.log_dir
+    stamp = None if options.tlog_wall_time else lambda: wall_epoch_us + sim.t_us
+    roots = [vehicle_dir(log_dir, m.sysid) if log_dir else None for m in members]
     for k, member in enumerate(members):
         i, sysid = member.instance, member.sysid
         lat0, lon0, alt0 = engine.ports[k].origin   # its local frame's geodetic origin
         ctx = LinkContext(sysid=sysid, motor_order=px4.px4_motor_order(sim.models[k].rotors),
                           wall_epoch_us=wall_epoch_us, home_alt_m=alt0, home_lat_deg=lat0,
-                          home_lon_deg=lon0)
-        tlog = TlogWriter(options.log_dir / f"vehicle{sysid}.tlog") if options.log_dir else None
+                          home_lon_deg=lon0, log_root=roots[k])
+        tlog = TlogWriter(log_dir / f"vehicle{sysid}.tlog", stamp) if log_dir else None
         if tlog is not None:
             tlogs.append((tlog, k))
         api_remote = (p.host, p.api_remote_base + i)
@@ -143,7 +149,23 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
     runtime = Runtime(engine, links, clock, instances=[m.instance for m in members],
                       end_us=None if options.duration_s is None
                       else int(round(options.duration_s * 1e6)))
-    if tlogs:   # a tlog that cannot be written is told to the vehicle's clients once
-        runtime.add_tick_hook(LogAlarm([(t.file, [k]) for t, k in tlogs], engine.ports,
-                                       runtime.heard), HookOrder.LOGS)
+    _attach_logs(runtime, options, [m.sysid for m in members], roots, tlogs, wall_epoch_us)
     return runtime, lines
+
+
+def _attach_logs(runtime: Runtime, options: RunOptions, sysids: list[int],
+                 roots: list[Path | None],
+                 tlogs: list[tuple[TlogWriter, int]], wall_epoch_us: int) -> None:
+    """A ULog per flight of each vehicle, and the alarm of tlogs that cannot be written."""
+    sim, ports = runtime.sim, runtime.engine.ports
+    if options.log_dir is not None:
+        recorder = ULogRecorder(sim, ports, roots,
+                                [SystemInfo(s, px4.FLIGHT_SW_VERSION) for s in sysids],
+                                [px4.px4_motor_order(model.rotors) for model in sim.models],
+                                wall_epoch_us, options.log_from_boot)
+        runtime.add_tick_hook(recorder, HookOrder.LOGS)
+        runtime.logs.append(recorder)
+    if tlogs:   # a tlog that cannot be written is told to the vehicle's clients once
+        runtime.add_tick_hook(LogAlarm([(t.file, [k]) for t, k in tlogs], ports,
+                                       runtime.heard), HookOrder.LOGS)
+

@@ -1,5 +1,9 @@
 """Telemetry logs (.tlog): each MAVLink packet prefixed by its big-endian unix time in us.
 
+The time is the flight's: by default the run's wall-clock epoch plus sim time, so the log's time
+axis is the simulated one in free run, lockstep or at any speed factor; ``stamp_us=None`` (``sitl
+run --tlog-wall-time``) stamps each packet with the wall clock when it was written instead.
+
 Readable by pymavlink (mavutil.mavlink_connection(path)), mavlogdump.py, MAVProxy and QGC.
 Every packet in and out of every link of a vehicle goes into that vehicle's file.  Written by
 whole records at least every 0.5 s of wall-clock time (sitl.output.logfile): after a SIGKILL the
@@ -10,6 +14,7 @@ from __future__ import annotations
 
 import struct
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from sitl.output.logfile import LogFile
@@ -34,17 +39,22 @@ def whole_records(data: bytes | bytearray | memoryview) -> int:
     return i
 
 
+def _wall_us() -> int:
+    return int(time.time() * 1e6)
+
+
 class TlogWriter:
     """Append-only .tlog, safe to call from several threads."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, stamp_us: Callable[[], int] | None = None) -> None:
         self.path = path
         self.file = LogFile(path, "Telemetry log", whole=whole_records)
+        self._stamp_us = stamp_us or _wall_us
 
     def write(self, packet: bytes | bytearray) -> None:
-        """Log one packet (a whole MAVLink frame) stamped with the wall clock."""
+        """Log one packet (a whole MAVLink frame) stamped with the log's clock."""
         if self.file.ok:
-            self.file.append(_STAMP.pack(int(time.time() * 1e6)) + packet)
+            self.file.append(_STAMP.pack(self._stamp_us()) + packet)
 
     def flush(self) -> None:
         self.file.flush()
