@@ -229,3 +229,22 @@ def test_log_protocol_list_data_end_erase_with_pymavlink(tmp_path, mavlink):
         c.mav.log_request_list_send(1, 1, 0, 0xFFFF)
         none = c.expect("LOG_ENTRY", None, 5.0, mark)
         assert (none.id, none.num_logs) == (0, 0)               # PX4's "no logs"
+
+
+def test_ulog_that_cannot_be_written_is_told_once_and_the_flight_goes_on(tmp_path, mavlink):
+    logs = tmp_path / "logs"
+    (logs / "vehicle1").mkdir(parents=True)
+    (logs / "vehicle1" / "log").write_text("a file where the log folder should be\n")
+    with live_vehicle(log_dir=logs) as v:
+        c = mavlink(v.pymavlink_address)
+        assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+        assert c.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, *[float("nan")] * 4).result == \
+            M.MAV_RESULT_ACCEPTED
+        text = c.expect_text("Flight log stopped", 5.0, since=0)
+        assert "Not a directory" in text.text
+        c.until(lambda: c.latest("LOCAL_POSITION_NED").z < -2.0, 60.0, "still climbing")
+        assert sum(t.startswith("Flight log stopped") for t in c.texts(0)) == 1   # once
+        v.proc.terminate()
+        assert v.wait_exit(timeout_s=20) == 0
+    lines = [line for line in v.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Not a directory" in lines[0] and "continues" in lines[0], lines
