@@ -5,8 +5,9 @@ log starts at boot and ends at the first disarm (``SDLOG_MODE`` 1).  Files go to
 ``<vehicle dir>/log/<YYYY-MM-DD>/<HH_MM_SS>.ulg`` (UTC of the log's start: the run's wall-clock
 epoch plus sim time, the clock of the .tlog).  Timestamps inside are us of sim time.
 
-``ULogRecorder`` is a tick hook (``HookOrder.LOGS``): each control period it copies one row of
-numbers per logging vehicle (one numpy block for all vehicles), takes the vehicle's new notices
+``ULogRecorder`` is a tick hook (``HookOrder.LOGS``): each control period it copies the IMU into
+a preallocated row of each logging vehicle, and everything else at the start of every 20 ms and
+when a discrete state changes (``sitl.output.ulog_topics``); it takes the vehicle's new notices
 from its outbox reader (logged strings) and notices parameter changes.  The rows become 'D'
 records on the flusher thread of ``sitl.output.logfile`` (numpy structured arrays, one per
 topic, merged in time order), written as whole messages at least every 0.5 s of wall-clock
@@ -32,8 +33,8 @@ from sitl.autopilot.parameters import Parameters, ParamType
 from sitl.output import ulog_format as fmt
 from sitl.output.logfile import LogFile
 from sitl.output.ulog_topics import (
-    MAX_OUTPUTS, NAV_STATE, R_ACC, R_ARMED, R_BAT, R_CRASHED, R_EPH, R_EST, R_GYRO, R_LANDED,
-    R_NAV, R_OUT, R_ROT, R_SP, R_T, ROW_DIM, TOPICS, VehicleInfo,
+    FULL_ROW_US, I_ACC, I_GYRO, I_T, IMU_DIM, NAV_STATE, R_ACC, R_ARMED, R_BAT, R_CRASHED,
+    R_EPH, R_EST, R_GYRO, R_OUT, R_ROT, R_SP, R_T, ROW_DIM, TOPICS, VehicleInfo,
 )
 
 if TYPE_CHECKING:
@@ -77,6 +78,26 @@ class SystemInfo:
                 fmt.info_int("time_ref_utc", "int32_t", 0)]
 
 
+class _Rows:
+    """A growing float64 buffer of rows, filled in place (under the writer's lock)."""
+
+    def __init__(self, width: int, capacity: int = 1024) -> None:
+        self.a = np.empty((capacity, width))
+        self.n = 0
+
+    def next(self) -> np.ndarray:
+        """The next row to fill."""
+        if self.n == len(self.a):
+            self.a = np.concatenate((self.a, np.empty_like(self.a)))
+        self.n += 1
+        return self.a[self.n - 1]
+
+    def take(self) -> np.ndarray:
+        """Every row so far; the buffer starts afresh."""
+        out, self.a, self.n = self.a[:self.n], np.empty_like(self.a), 0
+        return out
+
+
 class ULogWriter:
     """One ULog file: definitions at open, then data as whole messages."""
 
@@ -86,10 +107,10 @@ class ULogWriter:
         self.info = info
         self.file = LogFile(path, "Flight log", truncate=True, whole=fmt.whole_messages)
         self.file.pre_flush = self._format   # rows become records on the flusher thread
-        self._lock = threading.Lock()
-        self._rows: list[np.ndarray] = []
+        self.lock = threading.Lock()   # held while a row is filled
+        self.full, self.imu = _Rows(ROW_DIM), _Rows(IMU_DIM)
         self._extra: list[tuple[int, bytes]] = []   # (t_us, 'L' or 'P' message)
-        self._prev: np.ndarray | None = None        # the last row of the previous flush
+        self._prev: list[np.ndarray | None] = [None, None]   # last full, IMU row flushed
         self._dtypes = [fmt.record_dtype(t.fields) for t in TOPICS]
         self.params = {name: float(params[name]) for name in params}
         self._int = {name for name in params
@@ -103,40 +124,38 @@ class ULogWriter:
         with _OPEN_LOCK:
             _OPEN.add(path)
 
-    def record(self, row: np.ndarray) -> None:
-        """One control period's row (simulation thread)."""
-        with self._lock:
-            self._rows.append(row)
-
     def log(self, t_us: int, severity: int, text: str) -> None:
         """A logged string (a notice)."""
-        with self._lock:
+        with self.lock:
             self._extra.append((t_us, fmt.logging(severity, t_us, text)))
 
     def param_changed(self, t_us: int, name: str, value: float) -> None:
         """A parameter's new value, logged where it changed."""
-        with self._lock:
+        with self.lock:
             self._extra.append((t_us, fmt.parameter(name, value, name in self._int)))
 
     def _format(self) -> None:
         """The rows since the last flush as records of every topic, in time order, with the
         strings and parameter changes among them; one sync marker after."""
-        with self._lock:
-            rows, self._rows = self._rows, []
+        with self.lock:
+            rows = [self.full.take(), self.imu.take()]
             extra, self._extra = self._extra, []
         blocks = []
-        if rows:
-            new = np.vstack(rows)
-            ext = new if self._prev is None else np.vstack((self._prev, new))
-            skip = 0 if self._prev is None else 1
-            self._prev = new[-1:]
-            for k, topic in enumerate(TOPICS):
-                picked = ext[topic.due(ext)[skip:].nonzero()[0] + skip]
-                if not len(picked):
-                    continue
-                rec = fmt.empty_records(self._dtypes[k], k, len(picked))
-                topic.fill(rec, picked, self.info)
-                blocks.append((picked[:, R_T], rec.view(np.uint8).reshape(len(rec), -1)))
+        ext = []
+        for j, new in enumerate(rows):   # each with the last row of the previous flush
+            prev = self._prev[j]
+            ext.append(new if prev is None or not len(new) else np.vstack((prev, new)))
+            if len(new):
+                self._prev[j] = new[-1:].copy()
+        for k, topic in enumerate(TOPICS):
+            src = ext[1 if topic.imu else 0]
+            skip = 1 if len(src) > len(rows[1 if topic.imu else 0]) else 0
+            picked = src[topic.due(src)[skip:].nonzero()[0] + skip]
+            if not len(picked):
+                continue
+            rec = fmt.empty_records(self._dtypes[k], k, len(picked))
+            topic.fill(rec, picked, self.info)
+            blocks.append((picked[:, R_T], rec.view(np.uint8).reshape(len(rec), -1)))
         for t_us, msg in extra:
             blocks.append((np.array([float(t_us)]), np.frombuffer(msg, np.uint8)[None, :]))
         if blocks:
@@ -159,7 +178,9 @@ class ULogRecorder:
         self._roots = roots
         self._systems = systems
         self._epoch_us = wall_epoch_us
-        self._orders = [np.asarray(o, int)[:MAX_OUTPUTS] for o in motor_orders]
+        self._orders = motor_orders
+        self._disc: list[tuple | None] = [None] * len(ports)   # discrete states of the last row
+        self._full_bucket = -1
         self._readers = [p.notices(replay=False) for p in ports]
         self._writers: list[ULogWriter | None] = [None] * len(ports)
         self._boot = [from_boot and root is not None for root in roots]
@@ -171,10 +192,12 @@ class ULogRecorder:
         m = sim.models[k]
         lat0, lon0, alt0 = self._ports[k].origin
         return VehicleInfo(lat0, lon0, alt0, m.max_thrust_n, m.n_rotors, m.battery_cells,
-                           float(sim.battery.capacity_mah[k]), self._systems[k].sysid)
+                           float(sim.battery.capacity_mah[k]), self._systems[k].sysid,
+                           tuple(self._orders[k]), m.max_speed_radps)
 
     def __call__(self, sim: Simulation) -> None:
-        block = None
+        bucket = sim.t_us // FULL_ROW_US
+        full_due, self._full_bucket = bucket != self._full_bucket, bucket
         for k, root in enumerate(self._roots):
             if root is None:
                 continue
@@ -192,16 +215,14 @@ class ULogRecorder:
             events = self._readers[k].take() if self._readers[k] else ()
             if w is None:
                 continue
-            if block is None:
-                block = self._block(sim)
-            self._row(sim, k, block)
-            w.record(block[k])
+            self._record(sim, k, w, full_due)
             self._tell(sim.t_us, k, w, events)
 
     def _start(self, sim: Simulation, k: int, root: Path) -> ULogWriter | None:
         path = self._path(root, sim.t_us)
         w = ULogWriter(path, sim.t_us, self._info[k], self._systems[k], self._ports[k].params)
         self._param_seen[k] = (self._ports[k].params, self._ports[k].params.version)
+        self._disc[k] = None   # a log starts with a full row
         self._writers[k] = w
         return w
 
@@ -221,34 +242,30 @@ class ULogRecorder:
         if w is not None:
             w.close()
 
-    def _block(self, sim: Simulation) -> np.ndarray:
-        """The rows of every vehicle now: one copy per source array."""
-        s, bat = sim.sensors, sim.battery
-        block = np.empty((sim.n, ROW_DIM))
-        block[:, R_T] = sim.t_us
-        block[:, R_EST:R_ACC] = sim.estimator.estimate
-        block[:, R_ACC:R_GYRO] = s.accel_frd_mps2
-        block[:, R_GYRO:R_SP] = s.gyro_frd_radps
-        block[:, R_SP:R_OUT] = sim.setpoints
-        block[:, R_OUT:R_ROT] = sim.ctrl_out
-        block[:, R_BAT] = bat.voltage_v
-        block[:, R_BAT + 1] = bat.current_a
-        block[:, R_BAT + 2] = bat.consumed_mah
-        block[:, R_BAT + 3] = bat.remaining
-        block[:, R_EPH] = s.gps_eph_m
-        return block
-
-    def _row(self, sim: Simulation, k: int, block: np.ndarray) -> None:
-        """The vehicle's own columns: outputs in PX4's motor order, discrete states."""
-        ap, m = sim.autopilots[k], sim.models[k]
-        order = self._orders[k]
-        rot = block[k, R_ROT:R_ROT + MAX_OUTPUTS]
-        rot[:] = 0.0
-        rot[:len(order)] = sim.bodies.rotor_speed_radps[k, order] / (m.max_speed_radps or 1.0)
-        block[k, R_ARMED] = ap.armed
-        block[k, R_NAV] = NAV_STATE.get(ap.mode, 4)
-        block[k, R_LANDED] = int(ap.landed_state)
-        block[k, R_CRASHED] = ap.crashed
+    def _record(self, sim: Simulation, k: int, w: ULogWriter, full_due: bool) -> None:
+        """The IMU row of vehicle k, and its full row when due or a discrete state changed."""
+        ap, s = sim.autopilots[k], sim.sensors
+        disc = (ap.armed, NAV_STATE.get(ap.mode, 4), int(ap.landed_state), ap.crashed)
+        with w.lock:
+            imu = w.imu.next()
+            imu[I_T] = sim.t_us
+            imu[I_ACC:I_GYRO] = s.accel_frd_mps2[k]
+            imu[I_GYRO:] = s.gyro_frd_radps[k]
+            if not full_due and disc == self._disc[k]:
+                return
+            self._disc[k] = disc
+            bat = sim.battery
+            row = w.full.next()
+            row[R_T] = sim.t_us
+            row[R_EST:R_ACC] = sim.estimator.estimate[k]
+            row[R_ACC:R_SP] = imu[I_ACC:]
+            row[R_SP:R_OUT] = sim.setpoints[k]
+            row[R_OUT:R_ROT] = sim.ctrl_out[k]
+            rotors = sim.bodies.rotor_speed_radps[k]
+            row[R_ROT:R_ROT + len(rotors)] = rotors
+            row[R_BAT:R_EPH + 1] = (bat.voltage_v[k], bat.current_a[k], bat.consumed_mah[k],
+                                    bat.remaining[k], s.gps_eph_m[k])
+            row[R_ARMED:R_CRASHED + 1] = disc
 
     def _tell(self, t_us: int, k: int, w: ULogWriter, events) -> None:
         """Notices as logged strings; parameter changes; a log that stopped, told once."""

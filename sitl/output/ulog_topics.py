@@ -2,9 +2,10 @@
 PX4-Autopilot, a subset of each topic's fields: the ones Flight Review and PlotJuggler plot
 first) and the intervals of PX4's default logger profile (logged_topics.cpp).
 
-Every control period the writer keeps one float64 row per vehicle (layout ``R_*`` below, one
-numpy copy for all vehicles); at flush time each topic picks the rows it is due at and fills its
-records column by column.
+Every control period the writer keeps an IMU row per vehicle (layout ``I_*``, for
+``sensor_combined``), and a full row (layout ``R_*``) at the start of every 20 ms (the shortest
+interval of the other topics) and whenever a discrete state changes; at flush time each topic
+picks the rows it is due at and fills its records column by column.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ R_ACC = R_EST + STATE_DIM                   # IMU specific force, FRD
 R_GYRO = R_ACC + 3
 R_SP = R_GYRO + 3                           # setpoint row
 R_OUT = R_SP + SP_DIM                       # controller outputs
-R_ROT = R_OUT + O_DIM                       # rotor speed / maximum, PX4 motor order, 0..1
+R_ROT = R_OUT + O_DIM                       # rotor speeds (rad/s), the vehicle file's order
 R_BAT = R_ROT + MAX_OUTPUTS                 # voltage, current, consumed mAh, remaining 0..1
 R_EPH = R_BAT + 4
 R_ARMED = R_EPH + 1
@@ -38,6 +39,8 @@ R_NAV = R_ARMED + 1                         # PX4 nav_state
 R_LANDED = R_NAV + 1                        # MAV_LANDED_STATE
 R_CRASHED = R_LANDED + 1
 ROW_DIM = R_CRASHED + 1
+FULL_ROW_US = 20_000                        # full rows at least this often (sim time)
+I_T, I_ACC, I_GYRO, IMU_DIM = 0, 1, 4, 7    # IMU rows: t, accel FRD, gyro FRD
 
 # FlightMode -> vehicle_status.nav_state (PX4's NAVIGATION_STATE_*)
 NAV_STATE = {FlightMode.POSCTL: 2, FlightMode.MISSION: 3, FlightMode.HOLD: 4,
@@ -57,6 +60,8 @@ class VehicleInfo:
     battery_cells: int
     battery_capacity_mah: float
     sysid: int
+    motor_order: tuple[int, ...]    # PX4 output k is rotor motor_order[k]
+    max_speed_radps: float
 
 
 Filler = Callable[[np.ndarray, np.ndarray, VehicleInfo], None]   # (records, rows, info)
@@ -72,6 +77,7 @@ class Topic:
     interval_us: int
     fill: Filler
     on_change: tuple[int, ...] = ()
+    imu: bool = False               # from the IMU rows, not the full rows
 
     def due(self, rows: np.ndarray) -> np.ndarray:
         """Which rows this topic logs: the first (the previous flush's last row, or the log's
@@ -84,6 +90,11 @@ class Topic:
                 v = rows[:, col]
                 due[1:] |= v[1:] != v[:-1]
         return due
+
+
+def _finite(x: np.ndarray) -> np.ndarray:
+    """NaN (not controlled) as 0 (cheaper than np.nan_to_num's dtype lookups)."""
+    return np.where(x == x, x, 0.0)
 
 
 def _ts(rec: np.ndarray, rows: np.ndarray) -> None:
@@ -105,7 +116,7 @@ def _local_position(rec, rows, info) -> None:
         rec[name] = rows[:, col]
     rec["z_deriv"] = rows[:, R_EST + VEL.start + 2]
     for name, col in zip(("ax", "ay", "az"), range(R_SP + SP_ACC.start, R_SP + SP_ACC.stop)):
-        rec[name] = np.nan_to_num(rows[:, col])
+        rec[name] = _finite(rows[:, col])
     rec["heading"] = np.remainder(rows[:, R_EST + YAW] + np.pi, 2 * np.pi) - np.pi
     for flag in ("xy_valid", "z_valid", "v_xy_valid", "v_z_valid", "xy_global", "z_global",
                  "heading_good_for_control"):
@@ -154,16 +165,17 @@ def _outputs(rec, rows, info) -> None:
     _ts(rec, rows)
     rec["noutputs"] = info.n_rotors
     armed = rows[:, R_ARMED:R_ARMED + 1] > 0
-    pwm = 1000.0 + 1000.0 * np.clip(rows[:, R_ROT:R_ROT + MAX_OUTPUTS], 0.0, 1.0)
-    rec["output"][:, :MAX_OUTPUTS] = np.where(armed, np.round(pwm), 900.0)[:, :MAX_OUTPUTS]
-    rec["output"][:, info.n_rotors:] = 0.0
+    order = np.asarray(info.motor_order[:MAX_OUTPUTS], int)
+    speed = rows[:, R_ROT + order] / (info.max_speed_radps or 1.0)
+    pwm = np.round(1000.0 + 1000.0 * np.clip(speed, 0.0, 1.0))
+    rec["output"][:, :len(order)] = np.where(armed, pwm, 900.0)
 
 
 def _sensor_combined(rec, rows, info) -> None:
-    rec["timestamp"] = rows[:, R_T]
-    rec["gyro_rad"] = rows[:, R_GYRO:R_GYRO + 3]
-    rec["accelerometer_m_s2"] = rows[:, R_ACC:R_ACC + 3]
-    dt = np.diff(rows[:, R_T], prepend=rows[0, R_T] - 4000.0) if len(rows) else 0
+    rec["timestamp"] = rows[:, I_T]
+    rec["gyro_rad"] = rows[:, I_GYRO:I_GYRO + 3]
+    rec["accelerometer_m_s2"] = rows[:, I_ACC:I_ACC + 3]
+    dt = np.diff(rows[:, I_T], prepend=rows[0, I_T] - 4000.0) if len(rows) else 0
     rec["gyro_integral_dt"] = rec["accelerometer_integral_dt"] = dt
 
 
@@ -199,14 +211,14 @@ def _local_setpoint(rec, rows, info) -> None:
 
 def _thrust(rows: np.ndarray, info: VehicleInfo) -> np.ndarray:
     top = info.max_thrust_n or 1.0
-    return np.nan_to_num(rows[:, R_OUT + O_THRUST_N]) / top
+    return _finite(rows[:, R_OUT + O_THRUST_N]) / top
 
 
 def _attitude_setpoint(rec, rows, info) -> None:
     _ts(rec, rows)
     rec["q_d"] = rows[:, R_OUT + O_Q.start:R_OUT + O_Q.stop]
     rec["thrust_body"][:, 2] = -_thrust(rows, info)
-    rec["yaw_sp_move_rate"] = np.nan_to_num(rows[:, R_SP + SP_YAWRATE])
+    rec["yaw_sp_move_rate"] = _finite(rows[:, R_SP + SP_YAWRATE])
 
 
 def _rates_setpoint(rec, rows, info) -> None:
@@ -255,7 +267,7 @@ TOPICS: tuple[Topic, ...] = (
         (_U64, "timestamp"), ("float[3]", "gyro_rad"), ("uint32_t", "gyro_integral_dt"),
         ("int32_t", "accelerometer_timestamp_relative"), ("float[3]", "accelerometer_m_s2"),
         ("uint32_t", "accelerometer_integral_dt"), (_U8, "accelerometer_clipping"),
-        (_U8, "gyro_clipping")), 0, _sensor_combined),
+        (_U8, "gyro_clipping")), 0, _sensor_combined, imu=True),
     Topic("vehicle_angular_velocity", ((_U64, "timestamp"), (_U64, "timestamp_sample"),
                                        ("float[3]", "xyz"), ("float[3]", "xyz_derivative")),
           20_000, _angular_velocity),
