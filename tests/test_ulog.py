@@ -248,3 +248,17 @@ def test_ulog_that_cannot_be_written_is_told_once_and_the_flight_goes_on(tmp_pat
         assert v.wait_exit(timeout_s=20) == 0
     lines = [line for line in v.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "Not a directory" in lines[0] and "continues" in lines[0], lines
+
+
+def test_log_from_boot_starts_the_first_ulog_before_arming(tmp_path, mavlink):
+    with live_vehicle("--log-from-boot", log_dir=tmp_path / "logs") as v:
+        c = mavlink(v.pymavlink_address)
+        c.until(lambda: c.latest("ATTITUDE").time_boot_ms > 2000, 20.0, "2 s of sim time")
+        v.proc.terminate()
+        assert v.wait_exit(timeout_s=20) == 0, v.stderr
+    (path,) = _ulogs(tmp_path / "logs")
+    u = ULog(str(path))
+    status = u.get_dataset("vehicle_status").data
+    assert u.start_timestamp <= 8000                      # from the first control periods
+    assert set(status["arming_state"]) == {1}             # never armed: ARMING_STATE_DISARMED
+    assert u.last_timestamp >= 2_000_000
