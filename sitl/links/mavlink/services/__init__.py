@@ -12,6 +12,7 @@ from sitl.links.mavlink.services.actuators import ActuatorTestService
 from sitl.links.mavlink.services.base import CommandArgs, Reply, Service, ServiceFactory
 from sitl.links.mavlink.services.commands import CommandService
 from sitl.links.mavlink.services.heartbeat import HeartbeatService
+from sitl.links.mavlink.services.logs import LogService
 from sitl.links.mavlink.services.missions import MissionService
 from sitl.links.mavlink.services.offboard import OffboardService
 from sitl.links.mavlink.services.params import ParamService
@@ -34,6 +35,7 @@ SERVICES: tuple[ServiceFactory, ...] = (
     TuneService,          # PLAY_TUNE accepted (nothing to play)
     RoiService,           # DO_SET_ROI_LOCATION / _NONE / DO_SET_ROI -> face a point
     ActuatorTestService,  # DO_MOTOR_TEST / ACTUATOR_TEST while disarmed
+    LogService,           # LOG_REQUEST_LIST / _DATA / _END, LOG_ERASE: the vehicle's ULogs
 )
 
 __all__ = ["SERVICES", "CommandArgs", "Reply", "Service", "ServiceFactory"]
