@@ -25,6 +25,7 @@ from typing import NamedTuple
 import numpy as np
 
 from sitl.autopilot import commands as c
+from sitl.autopilot.manual import Sticks
 from sitl.autopilot.modes import CommandResult, FlightMode, LandedState, Notice
 from sitl.autopilot.setpoint import SetpointKind, setpoint_row
 from sitl.config.loader import Scenario, load_scenario
@@ -118,6 +119,21 @@ class Vehicle:
         the setpoint is clamped to the vehicle's limits and must stream (>= 2 Hz of sim time,
         lost after COM_OF_LOSS_T): send one every few control periods."""
         self.port.offboard(setpoint_row(kind, **fields), "api", clock=None)
+
+    def manual_control(self, pitch: float = 0.0, roll: float = 0.0, throttle: float = 0.0,
+                       yaw: float = 0.0) -> None:
+        """Stick input as MANUAL_CONTROL gives it (PX4's ranges: -1..1, throttle centre 0 =
+        hold altitude / hover), for the Position, Altitude, Stabilized and Acro modes.  As
+        over MAVLink it must stream: lost after COM_RC_LOSS_T of sim time (NAV_RCL_ACT)."""
+        self.port.manual_control(Sticks(pitch, roll, throttle, yaw), "api", clock=None)
+
+    def follow_target(self, pos_ned_m: Sequence[float],
+                      vel_ned_mps: Sequence[float] | None = None) -> None:
+        """Where the Follow Target mode's target is now (local NED m), as FOLLOW_TARGET
+        tells it; its velocity when known (else estimated from successive positions)."""
+        self.port.follow_target(np.asarray(pos_ned_m, dtype=float),
+                                None if vel_ned_mps is None else np.asarray(vel_ned_mps,
+                                                                            dtype=float))
 
     def fail_motor(self, rotor: int, factor: float = 0.0) -> None:
         """Rotor (0-based) spins at factor x its command from now on (0: off)."""

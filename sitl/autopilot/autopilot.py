@@ -21,9 +21,12 @@ from sitl.autopilot import mission as ms
 from sitl.autopilot.commander import Commander
 from sitl.autopilot.failsafe import Failsafes
 from sitl.autopilot.guidance import Guidance
+from sitl.autopilot.manual import Sticks
 from sitl.autopilot.mission_executor import MissionExecutor
 from sitl.autopilot.modes import CommandResult, FlightMode, LandedState, Refusal
 from sitl.autopilot.nav.base import NavContext
+from sitl.autopilot.nav.follow_target import FollowTargetMode
+from sitl.autopilot.nav.orbit import OrbitMode, OrbitStatus
 from sitl.autopilot.nav.registry import build_modes
 from sitl.autopilot.nav.rtl import RtlPhases
 from sitl.autopilot.notices import Outbox
@@ -63,6 +66,9 @@ class Autopilot:
         self._offboard = self.commander.offboard
         self._pending_air_start = False
         self._weight_n = model.mass_kg * model.gravity_mps2   # the model is frozen
+        # what PX4's hover thrust estimator converges to (Stabilized's throttle centre)
+        st.hover_thrust = min(1.0, self._weight_n / model.max_thrust_n)
+        self._modes = modes
 
     # ----------------------------------------------------------------- state the outside reads
     @property
@@ -149,6 +155,36 @@ class Autopilot:
         self._offboard.alive = alive
         self._offboard.start_ok = start_ok
 
+    def manual_control(self, sticks: Sticks) -> str | None:
+        """A manual control sample (MAVLink MANUAL_CONTROL); why it is ignored, if it is
+        (COM_RC_IN_MODE 0: RC only, 4: no manual control)."""
+        mode = int(self.params["COM_RC_IN_MODE"])
+        if mode in (0, 4):
+            return f"Manual control from MAVLink ignored: COM_RC_IN_MODE {mode}"
+        self.state.manual.update(sticks)
+        return None
+
+    def set_manual_signal(self, alive: bool) -> None:
+        """Links report whether the manual control stream is alive (younger than
+        COM_RC_LOSS_T); a change is told, a loss handled (NAV_RCL_ACT)."""
+        man = self.state.manual
+        if not man.seen:
+            return
+        was, man.alive = man.alive, alive
+        if was != alive:
+            self.commander.manual_signal(alive)
+
+    def follow_target(self, pos_ned_m: np.ndarray, vel_ned_mps: np.ndarray | None) -> None:
+        """A FOLLOW_TARGET: the target's position now (NED m) and velocity if it has one."""
+        nav = self._modes[FlightMode.FOLLOW_TARGET]
+        assert isinstance(nav, FollowTargetMode)
+        nav.target(self.state.t_s, pos_ned_m, vel_ned_mps)
+
+    def orbit_status(self) -> OrbitStatus | None:
+        """The orbit being flown (None: not in Orbit)."""
+        nav = self.state.nav
+        return nav.status() if isinstance(nav, OrbitMode) and self.state.armed else None
+
     def set_plan(self, mission_type: int, items: list[ms.MissionItem]) -> None:
         """Replace the stored items of one mission type (0 mission, 1 fence, 2 rally)."""
         self.plan.set(mission_type, items)
@@ -217,6 +253,15 @@ class Autopilot:
     def terminate(self) -> CommandResult:
         """Flight termination: rotors off at once, wherever the vehicle is."""
         return self.commander.terminate()
+
+    def orbit(self, centre_n_m: float | None = None, centre_e_m: float | None = None,
+              centre_d_m: float | None = None, radius_m: float | None = None,
+              speed_mps: float | None = None, yaw_behaviour: int | None = None
+              ) -> CommandResult:
+        """Circle a centre (NED m; None: the current one) at radius_m (+ clockwise) and
+        speed_mps, heading by ORBIT_YAW_BEHAVIOUR yaw_behaviour (None: MC_ORBIT_YAW_MOD)."""
+        return self.commander.orbit(centre_n_m, centre_e_m, centre_d_m, radius_m, speed_mps,
+                                    yaw_behaviour)
 
     def set_direct(self, kind: SetpointKind, *, pos: Sequence[float] | None = None,
                    vel: Sequence[float] | None = None, acc: Sequence[float] | None = None,

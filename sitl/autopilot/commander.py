@@ -13,15 +13,19 @@ import numpy as np
 
 from sitl.autopilot.failsafe import Action, Decision, Failsafes, offboard_loss
 from sitl.autopilot.guidance import Guidance
+from sitl.autopilot.manual import THROTTLE_ABOVE_CENTRE, THROTTLE_LOW, loss_decision
 from sitl.autopilot.modes import CommandResult, FlightMode, Notice, Refusal, Severity
 from sitl.autopilot.nav.base import NavMode
 from sitl.autopilot.nav.hold import HoldMode
 from sitl.autopilot.nav.offboard import OffboardMode
+from sitl.autopilot.nav.orbit import OrbitMode
 from sitl.autopilot.nav.takeoff import TakeoffMode
 from sitl.autopilot.state import AutopilotState
 from sitl.physics.state import POS
 
 _M = TypeVar("_M", bound=NavMode)
+_CLIMB_RATE_STICKS = (FlightMode.POSCTL, FlightMode.ALTCTL)   # throttle centre: hold altitude
+_THRUST_STICKS = (FlightMode.STABILIZED, FlightMode.ACRO)     # throttle: thrust
 
 
 def _flown_by(modes: dict[FlightMode, NavMode], mode: FlightMode, cls: type[_M]) -> _M:
@@ -120,7 +124,8 @@ class Commander:
             return CommandResult.ok()
         if not st.landed and not force:
             return self.refuse(Refusal.TEMPORARILY_REJECTED, "Arming denied: not landed")
-        blocker = None if force else self._failsafe.arming_blocker()   # 21196 overrides
+        blocker = None if force else self._failsafe.arming_blocker() or \
+            self._throttle_blocker()   # 21196 overrides
         if blocker is not None:
             return self.refuse(Refusal.TEMPORARILY_REJECTED, blocker)
         st.armed = True
@@ -132,6 +137,19 @@ class Commander:
         if st.mode is FlightMode.TAKEOFF:  # armed in Takeoff mode: go
             self.takeoff(self._pending_takeoff_alt_m)
         return CommandResult.ok()
+
+    def _throttle_blocker(self) -> str | None:
+        """PX4's arming rule for the stick modes: the throttle must be centred (or lower) when
+        it asks for a climb rate, low when it is the thrust."""
+        man = self._st.manual
+        if not man.alive:
+            return None
+        throttle = man.sticks.throttle
+        if self._st.mode in _CLIMB_RATE_STICKS and throttle > THROTTLE_ABOVE_CENTRE:
+            return "Arming denied: throttle above center"
+        if self._st.mode in _THRUST_STICKS and throttle > THROTTLE_LOW:
+            return "Arming denied: high throttle"
+        return None
 
     def disarm(self, force: bool = False) -> CommandResult:
         """Disarm on the ground (force: anywhere)."""
@@ -230,6 +248,33 @@ class Commander:
         self._modes[FlightMode.RTL].enter()
         self.switch_mode(FlightMode.RTL)
         return CommandResult.ok()
+
+    def orbit(self, centre_n_m: float | None, centre_e_m: float | None,
+              centre_d_m: float | None, radius_m: float | None, speed_mps: float | None,
+              yaw_behaviour: int | None) -> CommandResult:
+        """MAV_CMD_DO_ORBIT: circle a centre (None fields: the current value, see OrbitMode)."""
+        nav = _flown_by(self._modes, FlightMode.ORBIT, OrbitMode)
+        reason = nav.denied()
+        if reason is not None:
+            return self.refuse(Refusal.TEMPORARILY_REJECTED, reason)
+        nav.enter(centre_n_m, centre_e_m, centre_d_m, radius_m, speed_mps, yaw_behaviour)
+        self.switch_mode(FlightMode.ORBIT)
+        return CommandResult.ok()
+
+    def manual_signal(self, alive: bool) -> None:
+        """The manual control stream became alive or was lost (COM_RC_LOSS_T): say so, and
+        when lost while armed carry out NAV_RCL_ACT."""
+        st = self._st
+        if alive:
+            self.notice("Manual control regained")
+            return
+        p = st.params
+        d = loss_decision(int(p["NAV_RCL_ACT"]), st.mode, int(p["COM_RCL_EXCEPT"]))
+        if not st.armed:
+            for notice in d.notices:
+                st.outbox.post(notice)
+            return
+        self.apply_failsafe(d)
 
     def track_direct(self, row: np.ndarray) -> CommandResult:
         """Track a raw setpoint row in Offboard (no stream needed)."""

@@ -128,6 +128,20 @@ class StartMission:
     first: int = 0
 
 
+@dataclass(frozen=True)
+class Orbit:
+    """MAV_CMD_DO_ORBIT: circle a centre (NED m about the origin); None: the current value
+    (centre: the orbit's, else the vehicle's position); radius sign: + clockwise;
+    yaw_behaviour: MAVLink ORBIT_YAW_BEHAVIOUR (None: MC_ORBIT_YAW_MOD)."""
+
+    north_m: float | None = None
+    east_m: float | None = None
+    down_m: float | None = None
+    radius_m: float | None = None
+    speed_mps: float | None = None
+    yaw_behaviour: int | None = None
+
+
 Command = (Arm | Disarm | Takeoff | Land | ReturnToLaunch | SetMode | Reposition | ChangeSpeed |
            SetHome | Reboot | Terminate | InjectFailure | Hold | Direct | SetParam | ResetParams |
-           SetMissionCurrent | StartMission)
+           SetMissionCurrent | StartMission | Orbit)

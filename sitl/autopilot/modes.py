@@ -16,6 +16,11 @@ class FlightMode(Enum):
     RTL = "AUTO.RTL"
     MISSION = "AUTO.MISSION"
     OFFBOARD = "OFFBOARD"
+    ALTCTL = "ALTCTL"
+    STABILIZED = "STABILIZED"
+    ACRO = "ACRO"
+    ORBIT = "ORBIT"
+    FOLLOW_TARGET = "AUTO.FOLLOW_TARGET"
 
 
 class LandedState(IntEnum):

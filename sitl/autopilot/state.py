@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from sitl.autopilot.land_detector import LandDetector
+from sitl.autopilot.manual import ManualInput
 from sitl.autopilot.modes import FlightMode
 from sitl.autopilot.notices import Outbox
 from sitl.autopilot.parameters import Parameters
@@ -23,7 +24,7 @@ class AutopilotState:
     mode with nav (the active navigator mode) and home_ned_m.  Everyone else reads."""
 
     __slots__ = ("params", "outbox", "origin", "ground_d_m", "home_ned_m", "home_manual",
-                 "land_detector", "t_s", "est", "armed", "mode", "nav")
+                 "land_detector", "t_s", "est", "armed", "mode", "nav", "manual", "hover_thrust")
 
     def __init__(self, params: Parameters, outbox: Outbox, origin: tuple[float, float, float],
                  ground_d_m: float, home_ned_m: Sequence[float]) -> None:
@@ -39,6 +40,8 @@ class AutopilotState:
         self.armed = False
         self.mode = FlightMode.HOLD
         self.nav: NavMode | None = None       # the navigator mode of `mode`
+        self.manual = ManualInput()           # the sticks (MANUAL_CONTROL)
+        self.hover_thrust = 0.5               # collective thrust fraction that hovers
 
     @property
     def landed(self) -> bool:

@@ -64,6 +64,8 @@ def execute(sim: Simulation, i: int, cmd: c.Command) -> CommandResult:
             if ap.plan.items[0] and 0 < first < len(ap.plan.items[0]):
                 ap.set_mission_current(first)
             return ap.set_mode(FlightMode.MISSION)
+        case c.Orbit(north_m=n, east_m=e, down_m=d, radius_m=r, speed_mps=v, yaw_behaviour=y):
+            return ap.orbit(n, e, d, r, v, y)
     return CommandResult.refuse(Refusal.UNSUPPORTED, f"unsupported command {cmd!r}")
 
 

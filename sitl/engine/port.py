@@ -15,8 +15,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from sitl.autopilot import commands as c
+from sitl.autopilot.manual import Sticks
 from sitl.autopilot.mission import MissionItem, Plan
 from sitl.autopilot.modes import CommandResult, FlightMode, LandedState, Notice, Severity
+from sitl.autopilot.nav.orbit import OrbitStatus
 from sitl.autopilot.notices import Event, Reader
 from sitl.autopilot.parameters import Parameters
 from sitl.engine.commands import execute
@@ -39,6 +41,7 @@ class VehiclePort:
         self._watches: dict[Hashable, OffboardWatch] = {}
         self._clamp_told: set[str] = set()     # say each clamp once, not 20 times a second
         self._ignored_told: set[str] = set()
+        self._manual_watches: dict[Hashable, OffboardWatch] = {}
 
     # ------------------------------------------------------------------------------ reads
     def snapshot(self) -> VehicleSnapshot:
@@ -159,8 +162,39 @@ class VehiclePort:
             self._ignored_told.add(what)
             self.notify(what)
 
+    # ----------------------------------------------------------------- manual control, targets
+    def manual_control(self, sticks: Sticks, source: Hashable,
+                       clock: Callable[[], float] | None = time.monotonic) -> None:
+        """A manual control sample from `source` (on that source's clock; None: sim time):
+        the sticks of the stick modes, and proof of life of its stream (COM_RC_LOSS_T)."""
+        ap = self._sim.autopilots[self.index]
+        ignored = ap.manual_control(sticks)
+        if ignored is not None:
+            self.offboard_ignored(ignored)
+            return
+        watch = self._manual_watches.get(source)
+        if watch is None:
+            watch = self._manual_watches[source] = OffboardWatch(
+                clock if clock is not None else lambda: self._sim.t_s)
+        watch.seen()
+        ap.set_manual_signal(True)
+
+    def follow_target(self, pos_ned_m: np.ndarray, vel_ned_mps: np.ndarray | None) -> None:
+        """Where the target of Follow Target is now (NED m) and its velocity if known."""
+        self._sim.autopilots[self.index].follow_target(pos_ned_m, vel_ned_mps)
+
+    def orbit_status(self) -> OrbitStatus | None:
+        """The orbit being flown, or None."""
+        return self._sim.autopilots[self.index].orbit_status()
+
     def judge_offboard(self) -> None:
-        """Once per control period: is any source's stream alive / fit to start Offboard?"""
+        """Once per control period: is any source's stream alive / fit to start Offboard?
+        (and is the manual control stream alive?)"""
+        if self._manual_watches:
+            ap = self._sim.autopilots[self.index]
+            loss_s = ap.params["COM_RC_LOSS_T"]
+            ap.set_manual_signal(any(w.state(loss_s)[0]
+                                     for w in self._manual_watches.values()))
         if not self._watches:
             return
         ap = self._sim.autopilots[self.index]

@@ -18,10 +18,26 @@ MODE_TO_PX4: dict[FlightMode, tuple[int, int]] = {
     FlightMode.RTL: (4, 5),
     FlightMode.LAND: (4, 6),
     FlightMode.OFFBOARD: (6, 0),
+    FlightMode.ALTCTL: (2, 0),
+    FlightMode.ACRO: (5, 0),
+    FlightMode.STABILIZED: (7, 0),
+    FlightMode.ORBIT: (3, 1),            # POSCTL main mode, sub mode ORBIT
+    FlightMode.FOLLOW_TARGET: (4, 8),
 }
 AUTO_SUB = {2: FlightMode.TAKEOFF, 3: FlightMode.HOLD, 4: FlightMode.MISSION, 0: FlightMode.MISSION,
-            5: FlightMode.RTL, 6: FlightMode.LAND}
-MANUAL_MAIN_NAMES = {1: "MANUAL", 2: "ALTCTL", 5: "ACRO", 7: "STABILIZED", 8: "RATTITUDE"}
+            5: FlightMode.RTL, 6: FlightMode.LAND, 8: FlightMode.FOLLOW_TARGET}
+MANUAL_MAIN_NAMES = {1: "MANUAL", 8: "RATTITUDE"}
+MANUAL_MODES = {2: FlightMode.ALTCTL, 5: FlightMode.ACRO, 7: FlightMode.STABILIZED}
+# base_mode bits besides CUSTOM_MODE_ENABLED for the modes flown with sticks (PX4's
+# get_px4_custom_mode); the others are POSCTL's or the auto modes'
+_MANUAL_BITS = {
+    FlightMode.ALTCTL: mav.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED,
+    FlightMode.STABILIZED: mav.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+    | mav.MAV_MODE_FLAG_STABILIZE_ENABLED,
+    FlightMode.ACRO: mav.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
+    FlightMode.ORBIT: mav.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
+    | mav.MAV_MODE_FLAG_GUIDED_ENABLED,
+}
 
 CAPABILITIES = (
     mav.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT
@@ -44,7 +60,10 @@ def custom_mode(mode: FlightMode) -> int:
 def base_mode(mode: FlightMode, armed: bool) -> int:
     """HEARTBEAT.base_mode as PX4 fills it."""
     bits = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
-    if mode is not FlightMode.POSCTL:
+    manual = _MANUAL_BITS.get(mode)
+    if manual is not None:
+        bits = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | manual
+    elif mode is not FlightMode.POSCTL:
         bits |= mav.MAV_MODE_FLAG_AUTO_ENABLED | mav.MAV_MODE_FLAG_GUIDED_ENABLED
     if armed:
         bits |= mav.MAV_MODE_FLAG_SAFETY_ARMED
@@ -56,9 +75,11 @@ def mode_from_px4(main: int, sub: int) -> FlightMode | str:
     if main == 4:
         return AUTO_SUB.get(sub, f"Unsupported auto mode {sub}")
     if main == 3:
-        return FlightMode.POSCTL
+        return FlightMode.ORBIT if sub == 1 else FlightMode.POSCTL
     if main == 6:
         return FlightMode.OFFBOARD
+    if main in MANUAL_MODES:
+        return MANUAL_MODES[main]
     if main in MANUAL_MAIN_NAMES:
         return f"Mode {MANUAL_MAIN_NAMES[main]} needs manual control input (none in SITL)"
     return f"Unknown mode {main}"

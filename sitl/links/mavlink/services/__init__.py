@@ -10,9 +10,12 @@ from __future__ import annotations
 from sitl.links.mavlink.services.action import ActionService
 from sitl.links.mavlink.services.base import CommandArgs, Reply, Service, ServiceFactory
 from sitl.links.mavlink.services.commands import CommandService
+from sitl.links.mavlink.services.follow_target import FollowTargetService
 from sitl.links.mavlink.services.heartbeat import HeartbeatService
+from sitl.links.mavlink.services.manual_control import ManualControlService
 from sitl.links.mavlink.services.missions import MissionService
 from sitl.links.mavlink.services.offboard import OffboardService
+from sitl.links.mavlink.services.orbit import OrbitService
 from sitl.links.mavlink.services.params import ParamService
 from sitl.links.mavlink.services.statustext import StatusTextService
 from sitl.links.mavlink.services.streams import StreamService
@@ -26,6 +29,9 @@ SERVICES: tuple[ServiceFactory, ...] = (
     ParamService,         # PARAM_*, MAV_CMD_PREFLIGHT_STORAGE
     MissionService,       # MISSION_* (mission, geofence, rally), mission start/current, events
     OffboardService,      # SET_POSITION_TARGET_* / SET_ATTITUDE_TARGET -> port.offboard
+    OrbitService,         # MAV_CMD_DO_ORBIT, ORBIT_EXECUTION_STATUS while orbiting
+    ManualControlService,  # MANUAL_CONTROL -> port.manual_control (the stick modes)
+    FollowTargetService,  # FOLLOW_TARGET -> port.follow_target (Follow Target mode)
 )
 
 __all__ = ["SERVICES", "CommandArgs", "Reply", "Service", "ServiceFactory"]
