@@ -3,8 +3,8 @@ ORBIT_EXECUTION_STATUS at 5 Hz of sim time while the vehicle orbits (PX4's rate)
 
 DO_ORBIT: param1 radius (m, sign: + clockwise; NaN: keep), param2 tangential speed (m/s; NaN:
 keep), param3 ORBIT_YAW_BEHAVIOUR (NaN: MC_ORBIT_YAW_MOD), param5/6 centre latitude/longitude
-(NaN / INT32_MAX: the current centre, or the vehicle's position), param7 altitude (frame; NaN:
-the current one).
+(NaN / INT32_MAX: the current centre, or the vehicle's position), param7 altitude AMSL (PX4 ignores
+the frame; NaN: the current one).
 """
 
 from __future__ import annotations
@@ -65,13 +65,8 @@ class OrbitService:
                 return CommandResult.refuse(Refusal.DENIED, "Orbit denied: bad coordinates")
             n, e, _ = geodetic_to_ned(lat, lon, c.home_alt_m, c.home_lat_deg, c.home_lon_deg,
                                       c.home_alt_m)
-        if args.z == args.z:
-            alt = args.z
-            if args.frame in (mav.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                              mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
-                snap = self.link.last_snapshot
-                alt += snap.home_alt_m if snap is not None else c.home_alt_m
-            d = c.home_alt_m - alt
+        if args.z == args.z:   # AMSL whatever the frame, as PX4 reads it (MAVSDK sends
+            d = c.home_alt_m - args.z   # AMSL in a COMMAND_INT of the default frame)
         problem = limits.position_problem(*(math.nan if v is None else v for v in (n, e, d)))
         if problem is not None:
             return CommandResult.refuse(Refusal.DENIED, f"Orbit denied: centre {problem}")
