@@ -168,7 +168,8 @@ class Autopilot:
         """Links report whether the manual control stream is alive (younger than
         COM_RC_LOSS_T); a change is told, a loss handled (NAV_RCL_ACT)."""
         man = self.state.manual
-        if not man.seen:
+        if not man.seen:   # the first stream: nothing to tell
+            man.seen = man.alive = alive
             return
         was, man.alive = man.alive, alive
         if was != alive:

@@ -55,10 +55,8 @@ class ManualInput:
         self.alive = False      # ... and its last sample is younger than COM_RC_LOSS_T
 
     def update(self, sticks: Sticks) -> None:
-        """A sample arrived (the port judges liveness)."""
+        """A sample arrived (liveness is the port's to judge: Autopilot.set_manual_signal)."""
         self.sticks = sticks
-        self.seen = True
-        self.alive = True
 
 
 def deadzone(x: float, dz: float) -> float:
