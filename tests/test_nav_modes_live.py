@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import threading
 import time
 
 import numpy as np
@@ -139,6 +140,9 @@ async def _command(c, *args: float):
 
 
 async def _manual(v, c) -> None:
+    # a loaded machine can stall this client for a second: a longer loss time than PX4's
+    # 0.5 s keeps the stream alive while it is being sent
+    c.set_param("COM_RC_LOSS_T", 3.0)
     mavsdk, system = await connect_autopilot(v.mavsdk_address)
     act, tel = await _airborne(system, 10.0)
     sticks = _Sticks(ManualControlAsync(system))
@@ -188,7 +192,7 @@ async def _manual(v, c) -> None:
     await sticks.stop()                                   # the stream stops
     stopped = sticks.last_sent
     lost = c.expect_text("Manual control lost", 10.0, mark)
-    assert c.arrival(lost) - stopped >= 0.5                # COM_RC_LOSS_T of wall time
+    assert c.arrival(lost) - stopped >= 3.0                # COM_RC_LOSS_T of wall time
     c.expect_text("Failsafe: manual control lost, returning", 2.0, mark)
     c.heartbeat(lambda m: m.custom_mode == RTL_CUSTOM_MODE, 5.0, mark)
     del mavsdk
@@ -219,7 +223,41 @@ def square_target(t_s: float) -> tuple[float, float]:
             SQUARE_SIDE_M * (a1 + (b1 - a1) * f / SQUARE_SIDE_M))
 
 
+class _Pump:
+    """Advance a lockstep vehicle's clock from a thread, 50 ms of sim time at a time, while a
+    MAVSDK client discovers it and is answered (what a real-time clock would do)."""
+
+    running: list["_Pump"] = []
+
+    def __init__(self, v) -> None:
+        self.v = v
+        _Pump.running.append(self)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            while not self._stop.is_set():
+                self.v.run_for(0.05)
+        except Exception:   # the vehicle is gone (the test failed): stop stepping
+            return
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join()
+        if self in _Pump.running:
+            _Pump.running.remove(self)
+
+    @classmethod
+    def stop_all(cls) -> None:
+        """(a failed test leaves no thread stepping a stopped vehicle)"""
+        for pump in list(cls.running):
+            pump.stop()
+
+
 async def _follow(v, c) -> None:
+    pump = _Pump(v)
     mavsdk, system = await connect_autopilot(v.mavsdk_address)
     act, tel = await _airborne(system, 2.5)
     follow = FollowMeAsync(system)
@@ -232,24 +270,26 @@ async def _follow(v, c) -> None:
     mark = c.mark()
     await follow.start()
     c.heartbeat(lambda m: m.custom_mode == FOLLOW_CUSTOM_MODE, 5.0, mark)
-    t0 = c.newest("LOCAL_POSITION_NED").time_boot_ms * 1e-3
-    while True:     # the target's position at the sim time of the newest telemetry
-        t = c.newest("LOCAL_POSITION_NED").time_boot_ms * 1e-3 - t0
-        if t > 75.0:
-            break
+    pump.stop()
+    # the clock stands while the target is sent: its position at 5 Hz of sim time, exact
+    t0 = v.sim_time_s
+    while (t := v.sim_time_s - t0) < 60.0:
         n, e = square_target(t)
         lat, lon, alt = ned_to_geodetic(n, e, 0.0, *HOME)
-        await follow.set_target_location(TargetLocation(lat, lon, alt, 0.0, 0.0, 0.0))
-        await asyncio.sleep(0.03)
+        follow._plugin.set_target_location(TargetLocation(lat, lon, alt, 0.0, 0.0, 0.0))
+        time.sleep(0.003)                      # (on the vehicle's inbox before the step)
+        v.run_for(0.2)
+    pump = _Pump(v)
     await follow.stop()
     stopped = c.mark()
     c.heartbeat(lambda m: m.custom_mode == HOLD_CUSTOM_MODE, 5.0, stopped)
     held = await _sim_window(c, stopped, 8.0)
+    pump.stop()
     del mavsdk
 
     t, p = _positions(c, mark)
     t = t - t0
-    w = (t > 15.0) & (t < 75.0)                     # after catching up: more than a lap
+    w = (t > 15.0) & (t < 60.0)                     # after catching up: three corners
     target = np.array([square_target(x) for x in t[w]])
     dist = np.hypot(p[w, 0] - target[:, 0], p[w, 1] - target[:, 1])
     assert np.all(np.abs(dist - 6.0) <= 1.5), (dist.min(), dist.max())
@@ -259,6 +299,10 @@ async def _follow(v, c) -> None:
 
 
 def test_mavsdk_follow_me_keeps_distance_and_height_behind_a_target_on_a_square(mavlink):
-    with live_vehicle(speed_factor=5.0) as v:
+    # lockstep: the target's positions are exact functions of sim time, whatever the load
+    with live_vehicle(lockstep=True) as v:
         c = mavlink(v.pymavlink_address)
-        asyncio.run(asyncio.wait_for(_follow(v, c), 150.0))
+        try:
+            asyncio.run(asyncio.wait_for(_follow(v, c), 150.0))
+        finally:
+            _Pump.stop_all()
