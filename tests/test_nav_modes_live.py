@@ -292,7 +292,8 @@ async def _follow(v, c) -> None:
     w = (t > 15.0) & (t < 60.0)                     # after catching up: three corners
     target = np.array([square_target(x) for x in t[w]])
     dist = np.hypot(p[w, 0] - target[:, 0], p[w, 1] - target[:, 1])
-    assert np.all(np.abs(dist - 6.0) <= 1.5), (dist.min(), dist.max())
+    bad = np.abs(dist - 6.0) > 1.5
+    assert not bad.any(), (dist.min(), dist.max(), t[w][bad][:3], c.texts(0))
     assert np.all(np.abs(-p[w, 2] - 10.0) <= 1.0)
     late = np.array([(m.x, m.y) for m in held if m.time_boot_ms >= held[-1].time_boot_ms - 4000])
     assert np.max(np.hypot(*(late - late[0]).T)) < 0.3           # stop() holds there

@@ -17,13 +17,14 @@ As PX4's FlightTaskAutoFollowTarget and its target estimator:
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 
 from sitl.autopilot.modes import FlightMode
 from sitl.autopilot.nav.base import NavContext, NavMode
 from sitl.autopilot.setpoint import (
-    SP_KIND, SP_POS, SP_VEL, SP_YAW, SP_YAWRATE, SetpointKind,
+    SP_ACC, SP_KIND, SP_POS, SP_VEL, SP_YAW, SP_YAWRATE, SetpointKind,
 )
 from sitl.physics.state import POS, YAW
 
@@ -31,7 +32,7 @@ TARGET_TIMEOUT_S = 1.5
 ALT_ACCEPTANCE_M = 3.0
 MIN_SPEED_FOR_COURSE_MPS = 0.5       # slower targets keep the last course
 MIN_DISTANCE_FOR_YAW_M = 1.0
-VEL_FILTER_S = 0.1                   # time constant of the velocity from positions
+VEL_WINDOW_S = 0.8                   # positions the target's velocity is fitted to
 
 
 class FollowTargetMode(NavMode):
@@ -40,12 +41,14 @@ class FollowTargetMode(NavMode):
     def __init__(self, ctx: NavContext, mode: FlightMode) -> None:
         super().__init__(ctx, mode)
         self._meas: tuple[float, np.ndarray, np.ndarray | None] | None = None  # t, pos, vel
+        self._history: deque[tuple[float, np.ndarray]] = deque(maxlen=64)
         self._pos: np.ndarray | None = None      # filtered target position (NED)
         self._vel = np.zeros(3)                   # target velocity estimate
         self._course = (1.0, 0.0)                 # unit vector of the target's course
         self._bearing: float | None = None        # target -> drone bearing setpoint (rad)
         self._alt_d: float | None = None
         self._swing_radps = 0.0                   # how fast the bearing turns now
+        self._swing_acc = 0.0                     # ... and how that changes (rad/s^2)
 
     def denied(self) -> str | None:
         """Only in the air (PX4 takes off first; here: take off, then follow)."""
@@ -56,20 +59,27 @@ class FollowTargetMode(NavMode):
 
     def target(self, t_s: float, pos_ned_m: np.ndarray, vel_ned_mps: np.ndarray | None) -> None:
         """A FOLLOW_TARGET: the target's position (NED m) at sim time t_s, and its velocity
-        when the sender estimates one."""
-        if self._meas is not None and vel_ned_mps is None:
-            t0, p0, _ = self._meas
-            dt = t_s - t0
-            if 0.02 < dt < TARGET_TIMEOUT_S:
-                k = min(1.0, dt / VEL_FILTER_S)
-                self._vel = self._vel + k * ((pos_ned_m - p0) / dt - self._vel)
-            elif dt >= TARGET_TIMEOUT_S:
-                self._vel = np.zeros(3)
-            else:
-                return   # (a burst: keep the older sample as the reference)
-        elif vel_ned_mps is not None:
+        when the sender estimates one (else a straight-line fit of the last VEL_WINDOW_S of
+        positions gives it: arrival jitter and repeated samples average out)."""
+        hist = self._history
+        if hist and t_s - hist[-1][0] >= TARGET_TIMEOUT_S:
+            hist.clear()
+        hist.append((t_s, pos_ned_m.copy()))
+        while len(hist) > 2 and t_s - hist[0][0] > VEL_WINDOW_S:
+            hist.popleft()
+        if vel_ned_mps is not None:
             self._vel = vel_ned_mps.copy()
-        self._meas = (t_s, pos_ned_m.copy(), vel_ned_mps)
+            self._meas = (t_s, pos_ned_m.copy(), vel_ned_mps)
+            return
+        t = np.array([h[0] for h in hist])
+        if len(hist) < 2 or t[-1] - t[0] < 0.05:
+            self._vel = np.zeros(3) if len(hist) < 2 else self._vel
+            self._meas = (t_s, pos_ned_m.copy(), None)
+            return
+        p = np.array([h[1] for h in hist])
+        tc = t - t.mean()
+        self._vel = (tc[:, None] * (p - p.mean(axis=0))).sum(axis=0) / (tc * tc).sum()
+        self._meas = (t_s, p.mean(axis=0) + self._vel * (t_s - t.mean()), None)
 
     def enter(self) -> None:
         """Start from where the vehicle is, heading unchanged, until a target is heard."""
@@ -109,10 +119,14 @@ class FollowTargetMode(NavMode):
             vel[2] = 0.0 if int(st.params["FLW_TGT_ALT_M"]) != 2 else vel[2]
             sp[SP_POS] = want
             sp[SP_VEL] = vel
+            # and the acceleration of the swing (centripetal and along)
+            dist, w = st.params["FLW_TGT_DST"], self._swing_radps
+            c, sn = math.cos(b), math.sin(b)
+            sp[SP_ACC.start] = -dist * w * w * c - dist * self._swing_acc * sn
+            sp[SP_ACC.start + 1] = -dist * w * w * sn + dist * self._swing_acc * c
         else:   # climb (or descend) to the follow altitude first
             sp[SP_POS] = (float(here[0]), float(here[1]), want[2])
             sp[SP_VEL.start:SP_VEL.start + 2] = 0.0
-
         to_target = target[:2] - here[:2]
         if math.hypot(*to_target) > MIN_DISTANCE_FOR_YAW_M:
             sp[SP_YAW] = math.atan2(to_target[1], to_target[0])
@@ -148,6 +162,7 @@ class FollowTargetMode(NavMode):
         if dt_s > 0.0 and abs(rate * dt_s) > abs(err_rad) and rate * err_rad > 0:
             rate = err_rad / dt_s    # arrive without overshoot
         self._bearing += rate * dt_s
+        self._swing_acc = (rate - self._swing_radps) / dt_s if dt_s > 0.0 else 0.0
         self._swing_radps = rate
 
     def _desired(self, dt_s: float, target: np.ndarray) -> np.ndarray:
