@@ -20,6 +20,9 @@ SCRIPTS = {
     "mavsdk_offboard_attitude.py": ("mavsdk", "Yaw rate"),
     "mavsdk_mission.py": ("mavsdk", "Landed at home"),
     "pymavlink_mission_upload.py": ("pymavlink", "Cleared"),
+    "mavsdk_orbit.py": ("mavsdk", "Orbit done"),
+    "mavsdk_manual_control.py": ("mavsdk", "Manual flight done"),
+    "mavsdk_follow_me.py": ("mavsdk", "Follow me done"),
 }
 
 
