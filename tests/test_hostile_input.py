@@ -134,6 +134,9 @@ def _flight_under_fire(tmp_path: Path, mavlink, frames: list[bytes], label: str,
     with live_vehicle("--truth-log", str(truth), "--truth-rate", "50",
                       speed_factor=2.0) as v:
         link = Link(mavlink, v.api_port)
+        # random MANUAL_CONTROL frames are a joystick stream that stops when the fire does:
+        # PX4 would then return (NAV_RCL_ACT); here the vehicle must hold under fire
+        link.c.set_param("NAV_RCL_ACT", 0)
         link.take_off_to_hold()
         t0_ms = link.last_pos.time_boot_ms
         wall = _throw(v.api_local, frames, rate_frames_s)

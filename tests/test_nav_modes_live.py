@@ -307,3 +307,37 @@ def test_mavsdk_follow_me_keeps_distance_and_height_behind_a_target_on_a_square(
             asyncio.run(asyncio.wait_for(_follow(v, c), 150.0))
         finally:
             _Pump.stop_all()
+
+
+# --------------------------------------------------------------------------- bad input
+def test_bad_orbit_follow_target_and_stick_messages_are_refused_or_clamped_saying_why(mavlink):
+    with live_vehicle(speed_factor=5.0) as v:
+        c = mavlink(v.pymavlink_address)
+        mark = c.mark()
+        ack = c.command(M.MAV_CMD_DO_ORBIT, 10.0, 2.0, 0.0, math.nan, 47.4, 8.5, 500.0)
+        assert ack.result == M.MAV_RESULT_TEMPORARILY_REJECTED          # on the ground
+        c.expect_text("Orbit denied: not in air", 3.0, mark)
+        assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+        assert c.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan,
+                         math.nan).result == M.MAV_RESULT_ACCEPTED
+        c.expect_text("Takeoff complete", 15.0, mark)
+        for params, text in (((math.inf, 2.0, 0.0), "Orbit denied: infinite parameter"),
+                             ((10.0, 2.0, 9.0), "Orbit denied: yaw behaviour 9"),
+                             ((10.0, 2.0, 0.0, math.nan, 95.0, 8.5), "Orbit denied: bad coord")):
+            mark = c.mark()
+            ack = c.command(M.MAV_CMD_DO_ORBIT, *params)
+            assert ack.result == M.MAV_RESULT_DENIED
+            c.expect_text(text, 3.0, mark)
+        mark = c.mark()
+        c.mav.follow_target_send(0, 1, 910_000_000, 85_000_000, 500.0, [0.0] * 3, [0.0] * 3,
+                                 [1.0, 0.0, 0.0, 0.0], [0.0] * 3, [0.0] * 3, 0)
+        c.expect_text("FOLLOW_TARGET ignored: bad coordinates", 3.0, mark)
+        # sticks beyond their ranges are clamped: full forward, never more
+        assert c.command(M.MAV_CMD_DO_SET_MODE, 1, 3).result == M.MAV_RESULT_ACCEPTED
+        end = time.monotonic() + 2.0
+        while time.monotonic() < end:
+            c.mav.manual_control_send(1, 32767, 0, 500, 0, 0)
+            time.sleep(0.04)
+        fast = max(m.vx for m in c.messages("LOCAL_POSITION_NED", since=mark))
+        assert 7.0 < fast <= 10.5                                     # MPC_VEL_MANUAL
+        assert v.proc.poll() is None and "Traceback" not in v.stderr
