@@ -43,6 +43,8 @@ async def _main(address: str, timeout_s: float) -> None:
                                    max_tangential_vel_m_s=5.0, follow_angle_deg=180.0))
     print("-- Follow me: 8 m behind, 10 m up")
     await follow.start()
+    # MAVSDK sends targets once the vehicle's heartbeat shows Follow Target
+    await wait_until(follow.is_active, timeout_s, "Follow Target mode")
     start = time.monotonic()
     east_m = 0.0
     while (elapsed := time.monotonic() - start) < 12.0:

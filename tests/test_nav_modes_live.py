@@ -270,6 +270,7 @@ async def _follow(v, c) -> None:
     mark = c.mark()
     await follow.start()
     c.heartbeat(lambda m: m.custom_mode == FOLLOW_CUSTOM_MODE, 5.0, mark)
+    await poll(follow.is_active, 5.0)        # (MAVSDK's own view of the heartbeat)
     pump.stop()
     # the clock stands while the target is sent: its position at 5 Hz of sim time, exact
     t0 = v.sim_time_s
