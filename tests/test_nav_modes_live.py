@@ -21,7 +21,6 @@ from async_helpers import connect_autopilot, poll
 from conftest import HOME, M
 from live_vehicle import live_vehicle
 from sitl.sensors.geo import ned_to_geodetic
-from sitl.testing.truth import read_all
 
 log_subscribe(lambda level, msg, file, line: True)
 ORBIT_CUSTOM_MODE = (3 << 16) | (1 << 24)       # PX4: POSCTL main mode, ORBIT sub mode

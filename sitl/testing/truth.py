@@ -92,10 +92,3 @@ class TruthReader:
         """The newest row of vehicle sysid read so far."""
         return self._latest.get(sysid)
 
-
-def read_all(path: str | Path, sysid: int = 1) -> list[TruthState]:
-    """Every whole row of vehicle sysid in a truth log so far, oldest first."""
-    text = Path(path).read_bytes()
-    text = text[: text.rfind(b"\n") + 1].decode("ascii")
-    rows = [_row(line.split(",")) for line in text.splitlines()[1:] if line]
-    return [r for r in rows if r.sysid == sysid]

@@ -21,8 +21,10 @@ import math
 
 import numpy as np
 
-from sitl.autopilot.manual import CENTRED, Sticks, expo_deadzone, superexpo
-from sitl.autopilot.nav.base import NavMode
+from sitl.autopilot.manual import CENTRED, THROTTLE_LOW, Sticks, expo_deadzone, superexpo
+from sitl.autopilot.modes import FlightMode
+from sitl.autopilot.nav.base import NavContext, NavMode
+from sitl.autopilot.parameters import Parameters
 from sitl.autopilot.setpoint import (
     SP_ACC, SP_KIND, SP_POS, SP_Q, SP_RATES, SP_THRUST, SP_VEL, SP_YAW, SP_YAWRATE,
     SetpointKind,
@@ -39,7 +41,7 @@ class StickMode(NavMode):
 
     needs_manual = True    # a switch into the mode needs a live manual control stream
 
-    def __init__(self, ctx, mode) -> None:  # type: ignore[no-untyped-def]
+    def __init__(self, ctx: NavContext, mode: FlightMode) -> None:
         super().__init__(ctx, mode)
         self._yaw_rad: float | None = None
 
@@ -73,7 +75,7 @@ class PositionMode(StickMode):
 
     needs_manual = False   # (without sticks it holds position)
 
-    def __init__(self, ctx, mode) -> None:  # type: ignore[no-untyped-def]
+    def __init__(self, ctx: NavContext, mode: FlightMode) -> None:
         super().__init__(ctx, mode)
         self._vel_xy = (0.0, 0.0)
         self._lock_xy: tuple[float, float] | None = None
@@ -133,7 +135,7 @@ class PositionMode(StickMode):
         # keep the shared line at the vehicle: a mode entered next starts from here
         self.ctx.guidance.hold_at(est)
 
-    def _vertical(self, s: Sticks, p) -> float:  # type: ignore[no-untyped-def]
+    def _vertical(self, s: Sticks, p: Parameters) -> float:
         """The climb (-) / descent (+) rate the throttle asks for (0: hold the altitude)."""
         z = expo_deadzone(-s.throttle, p["MPC_Z_MAN_EXPO"], p["MPC_HOLD_DZ"])
         return z * (p["MPC_Z_VEL_MAX_DN"] if z > 0 else p["MPC_Z_VEL_MAX_UP"])
@@ -205,7 +207,7 @@ class StabilizedMode(StickMode):
         st = self.ctx.state
         s = self.sticks()
         p = st.params
-        if st.land_detector.landed and s.throttle <= -0.8:
+        if st.land_detector.landed and s.throttle <= THROTTLE_LOW:
             sp[SP_KIND] = SetpointKind.IDLE
             self._yaw_rad = None
             return
@@ -241,7 +243,7 @@ class AcroMode(StickMode):
         st = self.ctx.state
         s = self.sticks()
         p = st.params
-        if st.land_detector.landed and s.throttle <= -0.8:
+        if st.land_detector.landed and s.throttle <= THROTTLE_LOW:
             sp[SP_KIND] = SetpointKind.IDLE
             return
         e, g = p["MC_ACRO_EXPO"], p["MC_ACRO_SUPEXPO"]

@@ -18,7 +18,9 @@ import numpy as np
 
 from sitl.autopilot.nav.base import NavContext, NavMode
 from sitl.autopilot.modes import FlightMode
-from sitl.autopilot.setpoint import SP_ACC, SP_KIND, SP_POS, SP_VEL, SP_YAW, SP_YAWRATE, SetpointKind
+from sitl.autopilot.setpoint import (
+    SP_ACC, SP_KIND, SP_POS, SP_VEL, SP_YAW, SP_YAWRATE, SetpointKind,
+)
 from sitl.autopilot.trajectory import YawTrajectory
 from sitl.physics.state import POS, YAW
 

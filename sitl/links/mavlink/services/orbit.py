@@ -16,6 +16,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from sitl.autopilot import commands as cmds
 from sitl.autopilot.modes import CommandResult, FlightMode, Notice, Refusal
+from sitl.autopilot.nav.orbit import OrbitStatus
 from sitl.autopilot.notices import Event
 from sitl.engine import limits
 from sitl.links.mavlink.services.base import CommandArgs, SnapshotFn, as_int, nan_to_none, run
@@ -95,7 +96,8 @@ class OrbitService:
         if status is not None:
             self.link.send(self.status_message(status, snapshot()))
 
-    def status_message(self, status, snap: "VehicleSnapshot") -> mav.MAVLink_message:  # type: ignore[no-untyped-def]
+    def status_message(self, status: OrbitStatus, snap: "VehicleSnapshot"
+                       ) -> mav.MAVLink_message:
         """ORBIT_EXECUTION_STATUS: signed radius, centre (MAV_FRAME_GLOBAL, AMSL)."""
         c = self.link.ctx
         lat, lon, alt = ned_to_geodetic(status.centre_n_m, status.centre_e_m,
