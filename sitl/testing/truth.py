@@ -91,4 +91,3 @@ class TruthReader:
     def latest(self, sysid: int) -> TruthState | None:
         """The newest row of vehicle sysid read so far."""
         return self._latest.get(sysid)
-
