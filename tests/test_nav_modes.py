@@ -14,6 +14,9 @@ from sitl.autopilot import commands as cmd
 from sitl.autopilot.manual import Sticks, deadzone, expo, expo_deadzone, superexpo
 from sitl.autopilot.modes import FlightMode, Refusal
 from sitl.autopilot.nav.orbit import limited
+from sitl.engine.closedloop import MODE_CODES
+from sitl.links.mavlink import px4
+from sitl.output.flightlog import CSV_MODE_NAMES, PX4_MODE_NAMES
 
 TICK_S = 0.04    # a ground station's stick rate: 25 Hz
 
@@ -291,3 +294,11 @@ def test_follow_target_needs_the_air():
     v = sim.vehicle(0)
     res = v.command(cmd.SetMode(FlightMode.FOLLOW_TARGET))
     assert not res.accepted and res.reason == "Follow target denied: not in air"
+
+
+def test_every_mode_has_a_name_in_flight_logs_and_a_px4_custom_mode():
+    assert len(CSV_MODE_NAMES) == len(MODE_CODES) == len(FlightMode)
+    for mode in FlightMode:
+        main_sub = px4.MODE_TO_PX4[mode]
+        assert main_sub in PX4_MODE_NAMES
+        assert px4.mode_from_px4(*main_sub) is mode     # DO_SET_MODE reaches every mode

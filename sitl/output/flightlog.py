@@ -12,8 +12,10 @@ from sitl.sensors.geo import geodetic_to_ned
 
 # PX4 custom modes (main, sub) -> names, for the mode bands
 PX4_MODE_NAMES = {(3, 0): "Position", (4, 2): "Takeoff", (4, 3): "Hold", (4, 4): "Mission",
-                  (4, 5): "Return", (4, 6): "Land", (6, 0): "Offboard"}
-CSV_MODE_NAMES = ["Position", "Hold", "Takeoff", "Land", "Return", "Mission", "Offboard"]
+                  (4, 5): "Return", (4, 6): "Land", (6, 0): "Offboard", (2, 0): "Altitude",
+                  (7, 0): "Stabilized", (5, 0): "Acro", (3, 1): "Orbit", (4, 8): "Follow"}
+CSV_MODE_NAMES = ["Position", "Hold", "Takeoff", "Land", "Return", "Mission", "Offboard",
+                  "Altitude", "Stabilized", "Acro", "Orbit", "Follow"]   # closedloop.MODE_CODES
 
 
 @dataclass
