@@ -68,6 +68,8 @@ def execute(sim: Simulation, i: int, cmd: c.Command) -> CommandResult:
             return ap.set_roi(None if n is None or e is None else (n, e))
         case c.MotorTest(rotor=rotor, fraction=fraction, duration_s=duration):
             return ap.motor_test(rotor, fraction, duration)
+        case c.Orbit(north_m=n, east_m=e, down_m=d, radius_m=r, speed_mps=v, yaw_behaviour=y):
+            return ap.orbit(n, e, d, r, v, y)
     return CommandResult.refuse(Refusal.UNSUPPORTED, f"unsupported command {cmd!r}")
 
 

@@ -137,7 +137,7 @@ class Engine:
         sim.step(n, self._step_hook)
         if sim.phase == 0:
             for port in self.ports:
-                if port.offboard_watches:   # (the call only for a vehicle with a stream)
+                if port.offboard_watches or port.manual_watches:   # (only with a stream)
                     port.judge_offboard()
             for _, _, hook in self._tick_hooks:
                 hook(sim)

@@ -11,10 +11,13 @@ from sitl.links.mavlink.services.action import ActionService
 from sitl.links.mavlink.services.actuators import ActuatorTestService
 from sitl.links.mavlink.services.base import CommandArgs, Reply, Service, ServiceFactory
 from sitl.links.mavlink.services.commands import CommandService
+from sitl.links.mavlink.services.follow_target import FollowTargetService
 from sitl.links.mavlink.services.heartbeat import HeartbeatService
 from sitl.links.mavlink.services.logs import LogService
+from sitl.links.mavlink.services.manual_control import ManualControlService
 from sitl.links.mavlink.services.missions import MissionService
 from sitl.links.mavlink.services.offboard import OffboardService
+from sitl.links.mavlink.services.orbit import OrbitService
 from sitl.links.mavlink.services.params import ParamService
 from sitl.links.mavlink.services.roi import RoiService
 from sitl.links.mavlink.services.statustext import StatusTextService
@@ -36,6 +39,9 @@ SERVICES: tuple[ServiceFactory, ...] = (
     RoiService,           # DO_SET_ROI_LOCATION / _NONE / DO_SET_ROI -> face a point
     ActuatorTestService,  # DO_MOTOR_TEST / ACTUATOR_TEST while disarmed
     LogService,           # LOG_REQUEST_LIST / _DATA / _END, LOG_ERASE: the vehicle's ULogs
+    OrbitService,         # MAV_CMD_DO_ORBIT, ORBIT_EXECUTION_STATUS while orbiting
+    ManualControlService,  # MANUAL_CONTROL -> port.manual_control (the stick modes)
+    FollowTargetService,  # FOLLOW_TARGET -> port.follow_target (Follow Target mode)
 )
 
 __all__ = ["SERVICES", "CommandArgs", "Reply", "Service", "ServiceFactory"]
