@@ -262,3 +262,24 @@ def test_log_from_boot_starts_the_first_ulog_before_arming(tmp_path, mavlink):
     assert u.start_timestamp <= 8000                      # from the first control periods
     assert set(status["arming_state"]) == {1}             # never armed: ARMING_STATE_DISARMED
     assert u.last_timestamp >= 2_000_000
+    assert "manual_control_setpoint" not in {d.name for d in u.data_list}   # no sticks here
+
+
+def test_manual_control_is_logged_once_a_stream_exists(tmp_path, mavlink):
+    with live_vehicle("--log-from-boot", log_dir=tmp_path / "logs") as v:
+        c = mavlink(v.pymavlink_address)
+        c.until(lambda: c.latest("ATTITUDE").time_boot_ms > 500, 20.0, "0.5 s of sim time")
+        t_first_ms = c.latest("ATTITUDE").time_boot_ms
+        end = time.monotonic() + 2.0
+        while time.monotonic() < end:        # a joystick at 25 Hz: half forward, 0.2 right
+            c.mav.manual_control_send(1, 500, 200, 750, 0, 0)
+            time.sleep(0.04)
+        v.proc.terminate()
+        assert v.wait_exit(timeout_s=20) == 0, v.stderr
+    (path,) = _ulogs(tmp_path / "logs")
+    man = ULog(str(path), ["manual_control_setpoint"]).get_dataset(
+        "manual_control_setpoint").data
+    assert len(man["timestamp"]) >= 5 and man["timestamp"][0] >= t_first_ms * 1000
+    assert np.allclose(man["pitch"][-3:], 0.5) and np.allclose(man["roll"][-3:], 0.2)
+    assert np.allclose(man["throttle"][-3:], 0.5)            # 2 z / 1000 - 1
+    assert man["valid"][-3:].all() and set(man["data_source"]) == {2}

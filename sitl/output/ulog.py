@@ -34,7 +34,8 @@ from sitl.output import ulog_format as fmt
 from sitl.output.logfile import LogFile
 from sitl.output.ulog_topics import (
     FULL_ROW_US, I_ACC, I_GYRO, I_T, IMU_DIM, NAV_STATE, R_ACC, R_ARMED, R_BAT, R_CRASHED,
-    R_EPH, R_EST, R_GYRO, R_OUT, R_ROT, R_SP, R_T, ROW_DIM, TOPICS, VehicleInfo,
+    R_EPH, R_EST, R_MAN, R_MAN_ALIVE, R_OUT, R_ROT, R_SP, R_T, ROW_DIM, TOPICS,
+    VehicleInfo,
 )
 
 if TYPE_CHECKING:
@@ -266,6 +267,10 @@ class ULogRecorder:
             row[R_BAT:R_EPH + 1] = (bat.voltage_v[k], bat.current_a[k], bat.consumed_mah[k],
                                     bat.remaining[k], s.gps_eph_m[k])
             row[R_ARMED:R_CRASHED + 1] = disc
+            man = ap.state.manual
+            sticks = man.sticks
+            row[R_MAN:R_MAN_ALIVE + 1] = (sticks.pitch, sticks.roll, sticks.throttle,
+                                          sticks.yaw, man.seen, man.alive)
 
     def _tell(self, t_us: int, k: int, w: ULogWriter, events) -> None:
         """Notices as logged strings; parameter changes; a log that stopped, told once."""

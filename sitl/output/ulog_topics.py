@@ -38,14 +38,18 @@ R_ARMED = R_EPH + 1
 R_NAV = R_ARMED + 1                         # PX4 nav_state
 R_LANDED = R_NAV + 1                        # MAV_LANDED_STATE
 R_CRASHED = R_LANDED + 1
-ROW_DIM = R_CRASHED + 1
+R_MAN = R_CRASHED + 1                       # sticks: pitch, roll, throttle, yaw (-1..1)
+R_MAN_SEEN = R_MAN + 4                      # a manual control stream was seen (0/1)
+R_MAN_ALIVE = R_MAN_SEEN + 1                # ... and is alive (0/1)
+ROW_DIM = R_MAN_ALIVE + 1
 FULL_ROW_US = 20_000                        # full rows at least this often (sim time)
 I_T, I_ACC, I_GYRO, IMU_DIM = 0, 1, 4, 7    # IMU rows: t, accel FRD, gyro FRD
 
 # FlightMode -> vehicle_status.nav_state (PX4's NAVIGATION_STATE_*)
-NAV_STATE = {FlightMode.POSCTL: 2, FlightMode.MISSION: 3, FlightMode.HOLD: 4,
-             FlightMode.RTL: 5, FlightMode.OFFBOARD: 14, FlightMode.TAKEOFF: 17,
-             FlightMode.LAND: 18}
+NAV_STATE = {FlightMode.ALTCTL: 1, FlightMode.POSCTL: 2, FlightMode.MISSION: 3,
+             FlightMode.HOLD: 4, FlightMode.RTL: 5, FlightMode.ACRO: 10, FlightMode.OFFBOARD: 14,
+             FlightMode.STABILIZED: 15, FlightMode.TAKEOFF: 17, FlightMode.LAND: 18,
+             FlightMode.FOLLOW_TARGET: 19, FlightMode.ORBIT: 21}
 
 
 @dataclass(frozen=True)
@@ -78,6 +82,7 @@ class Topic:
     fill: Filler
     on_change: tuple[int, ...] = ()
     imu: bool = False               # from the IMU rows, not the full rows
+    only_if: int | None = None      # a column that must be nonzero (a topic that may not exist)
 
     def due(self, rows: np.ndarray) -> np.ndarray:
         """Which rows this topic logs: the first (the previous flush's last row, or the log's
@@ -89,6 +94,8 @@ class Topic:
             for col in self.on_change:
                 v = rows[:, col]
                 due[1:] |= v[1:] != v[:-1]
+        if self.only_if is not None:
+            due &= rows[:, self.only_if] != 0
         return due
 
 
@@ -234,6 +241,15 @@ def _failure_detector(rec, rows, info) -> None:
     rec["fd_roll"] = rec["fd_pitch"] = crashed
 
 
+
+def _manual_control(rec, rows, info) -> None:
+    _ts(rec, rows)
+    rec["valid"] = rows[:, R_MAN_ALIVE] > 0
+    rec["data_source"] = 2   # SOURCE_MAVLINK_0: MANUAL_CONTROL
+    for name, col in zip(("pitch", "roll", "throttle", "yaw"), range(R_MAN, R_MAN + 4)):
+        rec[name] = rows[:, col]
+
+
 _U8, _F4, _U64 = "uint8_t", "float", "uint64_t"
 TOPICS: tuple[Topic, ...] = (
     Topic("vehicle_attitude", (("uint64_t", "timestamp"), ("uint64_t", "timestamp_sample"),
@@ -292,4 +308,8 @@ TOPICS: tuple[Topic, ...] = (
         ("bool", "fd_imbalanced_prop"), ("bool", "fd_motor"),
         (_F4, "imbalanced_prop_metric"), ("uint16_t", "motor_failure_mask")),
           100_000, _failure_detector, (R_CRASHED,)),
+    Topic("manual_control_setpoint", (
+        (_U64, "timestamp"), (_U64, "timestamp_sample"), ("bool", "valid"),
+        (_U8, "data_source"), (_F4, "roll"), (_F4, "pitch"), (_F4, "yaw"), (_F4, "throttle")),
+          200_000, _manual_control, (R_MAN_ALIVE,), only_if=R_MAN_SEEN),
 )
