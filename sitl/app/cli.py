@@ -50,9 +50,9 @@ def _build_parser() -> argparse.ArgumentParser:
                      help="override the scenario's [run] integrator")
     sim.add_argument("--speed-factor", type=_speed_factor, metavar="X",
                      help="closed loop: run paced at X times real time instead of free run")
-    plot = _sub(sub, "plot", help="draw a flight log (.tlog from sitl run --log, or a sitl "
-                "simulate CSV)")
-    plot.add_argument("log", help="a .tlog or a .csv")
+    plot = _sub(sub, "plot", help="draw a flight log (.tlog or .ulg from sitl run --log, or a "
+                "sitl simulate CSV)")
+    plot.add_argument("log", help="a .tlog, a .ulg or a .csv")
     plot.add_argument("--out", metavar="FILE.png", help="the picture (default: LOG with .png)")
     _sub(sub, "params", help="print the parameter reference (Markdown)")
     chk = _sub(sub, "check-config",

@@ -91,7 +91,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from sitl.output.flightlog import load_flight
     from sitl.output.plot import plot_flight
 
-    input_file(args.log, "flight log (.tlog or .csv)")
+    input_file(args.log, "flight log (.tlog, .ulg or .csv)")
     output_file(args.out, "--out")
     out = args.out or str(Path(args.log).with_suffix(".png"))
     try:

@@ -126,8 +126,11 @@ def from_tlog(path: str | Path) -> FlightData:
 
 
 def load_flight(path: str | Path) -> FlightData:
-    """Read a .tlog or a `sitl simulate` CSV."""
+    """Read a .tlog, a ULog (.ulg) or a `sitl simulate` CSV."""
     p = Path(path)
     if p.suffix == ".tlog":
         return from_tlog(p)
+    if p.suffix == ".ulg":
+        from sitl.output.ulog_read import from_ulog
+        return from_ulog(p)
     return from_csv(p)
