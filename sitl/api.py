@@ -25,6 +25,7 @@ from typing import NamedTuple
 import numpy as np
 
 from sitl.autopilot import commands as c
+from sitl.autopilot.plan_file import read_plan
 from sitl.autopilot.modes import CommandResult, FlightMode, LandedState, Notice
 from sitl.autopilot.setpoint import SetpointKind, setpoint_row
 from sitl.config.loader import Scenario, load_scenario
@@ -136,6 +137,11 @@ class Vehicle:
         EKF2_NOAID_TOUT of dead reckoning, e.g. with the GPS failed)."""
         return bool(self._sim.estimator.position_valid[self.index])
 
+    def load_plan(self, path: str | Path) -> None:
+        """Replace this vehicle's mission, geofence and rally points with a .plan file's
+        (ConfigError, and nothing replaced, when the file is bad)."""
+        self.port.load_plan(read_plan(path))
+
     def push(self, force_frd_n: Sequence[float] | None = None,
              moment_frd_nm: Sequence[float] | None = None) -> None:
         """A constant external force/moment on the body (the model's r and n, docs/model.md),
@@ -146,7 +152,11 @@ class Vehicle:
 class Sim:
     """A Simulation of one or many vehicles with the scenario's timeline, stepped by the caller."""
 
-    def __init__(self, scenario: Scenario | None = None, count: int | None = None) -> None:
+    def __init__(self, scenario: Scenario | None = None, count: int | None = None,
+                 mission: str | Path | None = None) -> None:
+        """mission: a QGroundControl .plan loaded into every vehicle (as `sitl run
+        --mission`); a bad file raises ConfigError before anything is built."""
+        plan = read_plan(mission) if mission is not None else None
         members = fleet_members(scenario, count)
         settings = RunSettings.of(scenario, ground=True)
         self.scenario = scenario
@@ -154,11 +164,14 @@ class Sim:
                                       scenario.config.params if scenario else None)
         self.engine = Engine.of(self.simulation, scenario, [m.instance for m in members])
         self.vehicles = [Vehicle(self, k, m.instance) for k, m in enumerate(members)]
+        if plan is not None:
+            self.engine.load_plan(plan)
 
     @classmethod
-    def from_scenario(cls, path: str | Path, count: int | None = None) -> "Sim":
+    def from_scenario(cls, path: str | Path, count: int | None = None,
+                      mission: str | Path | None = None) -> "Sim":
         """Load a scenario file (its [[vehicles]], or count copies of its vehicle)."""
-        return cls(load_scenario(path), count)
+        return cls(load_scenario(path), count, mission)
 
     def vehicle(self, index: int) -> Vehicle:
         return self.vehicles[index]

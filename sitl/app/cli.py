@@ -54,6 +54,7 @@ def _build_parser() -> argparse.ArgumentParser:
                 "simulate CSV)")
     plot.add_argument("log", help="a .tlog or a .csv")
     plot.add_argument("--out", metavar="FILE.png", help="the picture (default: LOG with .png)")
+    plot.add_argument("--plan", metavar="FILE.plan", help="draw this .plan's waypoints")
     _sub(sub, "params", help="print the parameter reference (Markdown)")
     chk = _sub(sub, "check-config",
                help="validate a vehicle or scenario file and print its resolved values")
@@ -96,6 +97,8 @@ def _add_run_parser(sub) -> None:
     run.add_argument("-v", "--verbose", action="store_true",
                      help="print every STATUSTEXT (arming, modes, failsafes, ...) and the "
                      "mission's progress with its sim time, like PX4's console")
+    run.add_argument("--mission", metavar="FILE.plan",
+                     help="load a QGroundControl .plan (mission, geofence, rally points)")
     run.add_argument("--log", metavar="DIR", help="write a .tlog of every message in and out")
     run.add_argument("--link", action="append", default=[], metavar="URL",
                      help="add a link: udpout:HOST:PORT, udpin:HOST:PORT or tcpin:HOST:PORT "

@@ -88,14 +88,17 @@ def _plot_run(args: argparse.Namespace, title: str, columns, rows) -> None:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from sitl.output.flightlog import load_flight
+    from sitl.autopilot.plan_file import read_plan
+    from sitl.output.flightlog import load_flight, with_plan
     from sitl.output.plot import plot_flight
 
     input_file(args.log, "flight log (.tlog or .csv)")
     output_file(args.out, "--out")
+    plan = read_plan(args.plan) if args.plan else None   # a bad plan: one ConfigError line
     out = args.out or str(Path(args.log).with_suffix(".png"))
     try:
-        plot_flight(load_flight(args.log), out)
+        data = load_flight(args.log)
+        plot_flight(with_plan(data, plan) if plan is not None else data, out)
     except (OSError, ValueError) as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)
         return 2

@@ -91,6 +91,7 @@ def _apply_px4_env(args: argparse.Namespace, env: Any, min_speed_factor: float) 
 def _check(args: argparse.Namespace, parser: argparse.ArgumentParser):
     """Everything about the arguments that can be refused before anything is built:
     (scenario or None, extra link specs, signing key or None)."""
+    from sitl.autopilot.plan_file import read_plan
     from sitl.config import load_scenario
     from sitl.links.mavlink.endpoints import EndpointError, parse_endpoint
 
@@ -105,6 +106,7 @@ def _check(args: argparse.Namespace, parser: argparse.ArgumentParser):
         raise ConfigError(str(scenario.path), "input",
                           "sitl run flies the autopilot; open-loop [input] scenarios are for "
                           "sitl simulate")
+    args.plan = read_plan(args.mission) if args.mission else None   # whole, before any link
     if args.lockstep and args.control_port is None:
         parser.error("--lockstep needs --control-port (the simulation waits for step requests)")
     if args.truth_log and Path(args.truth_log).is_dir():
@@ -144,6 +146,8 @@ def _build(args: argparse.Namespace, scenario, links, signing_key,
                         args.gcs_local_base, args.bind))
     try:
         runtime, lines = build_runtime(options, scenario, beacon)
+        if args.plan is not None:   # --mission: in every vehicle before its first step
+            runtime.engine.load_plan(args.plan)
         beacon.close()   # release sockets the links did not take over
     except (EndpointError, ValueError) as exc:
         raise RunError(str(exc)) from None

@@ -188,7 +188,7 @@ class FaultConfig(_Strict):
 
 
 SetpointKind = Literal[
-    "arm", "disarm", "takeoff", "hold", "goto", "land",
+    "arm", "disarm", "takeoff", "hold", "goto", "land", "mission",
     "position", "velocity", "acceleration", "attitude", "rates", "rotors",
 ]
 
@@ -262,6 +262,9 @@ class ScenarioConfig(_Strict):
     vehicles: list[VehicleEntryConfig] = []
     faults: list[FaultConfig] = []
     wind: WindConfig | None = None
+    # a QGroundControl .plan file (path relative to the scenario file) loaded into every
+    # vehicle before the first step; a [[setpoints]] entry of kind "mission" starts it
+    mission: Annotated[str, Field(min_length=1, max_length=4096)] | None = None
 
     @model_validator(mode="after")
     def _one_input(self) -> "ScenarioConfig":

@@ -18,6 +18,7 @@ from queue import SimpleQueue
 from typing import Any, Protocol
 
 from sitl.autopilot.modes import Severity
+from sitl.autopilot.plan_file import PlanFile, read_plan
 from sitl.config.loader import Scenario
 from sitl.engine.port import VehiclePort
 from sitl.engine.simulation import Simulation, StepHook
@@ -66,8 +67,18 @@ class Engine:
         if scenario is None:
             return cls(sim, Timeline((), (), instances))
         cfg = scenario.config
-        return cls(sim, Timeline(cfg.setpoints, cfg.disturbances, instances, cfg.faults,
-                                 cfg.wind, cfg.seed))
+        # the scenario's plan file is read whole (a bad one: ConfigError) before any is applied
+        plan = read_plan(scenario.path.parent / cfg.mission) if cfg.mission else None
+        engine = cls(sim, Timeline(cfg.setpoints, cfg.disturbances, instances, cfg.faults,
+                                   cfg.wind, cfg.seed))
+        if plan is not None:
+            engine.load_plan(plan)
+        return engine
+
+    def load_plan(self, plan: PlanFile) -> None:
+        """Give every vehicle the mission, geofence and rally points of a .plan file."""
+        for port in self.ports:
+            port.load_plan(plan)
 
     # ------------------------------------------------------------------------------ hooks
     def add_step_hook(self, hook: StepHook) -> None:

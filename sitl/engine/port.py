@@ -19,6 +19,7 @@ from sitl.autopilot.mission import MissionItem, Plan
 from sitl.autopilot.modes import CommandResult, FlightMode, LandedState, Notice, Severity
 from sitl.autopilot.notices import Event, Reader
 from sitl.autopilot.parameters import Parameters
+from sitl.autopilot.plan_file import PlanFile
 from sitl.engine.commands import execute
 from sitl.engine.faults import inject_failure
 from sitl.engine.limits import clamp_setpoint
@@ -111,6 +112,11 @@ class VehiclePort:
     def set_plan(self, mission_type: int, items: list[MissionItem]) -> None:
         """Replace the mission (0), geofence (1) or rally points (2)."""
         self._sim.autopilots[self.index].set_plan(mission_type, items)
+
+    def load_plan(self, plan: PlanFile) -> None:
+        """Replace mission, geofence and rally points at once with a checked .plan file's."""
+        for mission_type, items in plan.by_type().items():
+            self.set_plan(mission_type, items)
 
     def gcs_heartbeat(self, wall_s: float | None = None) -> None:
         """A ground station's HEARTBEAT arrived (the GCS-link-loss failsafe watches these)."""

@@ -42,6 +42,8 @@ def setpoint_command(sp: SetpointConfig) -> c.Command:
         return c.Hold()
     if kind == "land":
         return c.Land()
+    if kind == "mission":   # fly the stored mission from its first item (MAV_CMD_MISSION_START)
+        return c.StartMission(0)
     if kind == "goto":
         assert sp.position is not None
         n, e, d = sp.position

@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sitl.sensors.geo import geodetic_to_ned
+
+if TYPE_CHECKING:
+    from sitl.autopilot.plan_file import PlanFile
 
 # PX4 custom modes (main, sub) -> names, for the mode bands
 PX4_MODE_NAMES = {(3, 0): "Position", (4, 2): "Takeoff", (4, 3): "Hold", (4, 4): "Mission",
@@ -31,6 +36,7 @@ class FlightData:
     modes: list[tuple[float, str]] = field(default_factory=list)   # (start t, name)
     home_ned: np.ndarray = field(default_factory=lambda: np.zeros(3))
     waypoints_ned: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    origin: tuple[float, float, float] | None = None   # lat, lon, alt AMSL of NED 0 (if known)
 
 
 def _cols(rows: np.ndarray, idx: dict[str, int], names: list[str]) -> np.ndarray | None:
@@ -119,8 +125,36 @@ def from_tlog(path: str | Path) -> FlightData:
                              ).reshape(-1, 3)
     track_arr = series(track)
     assert track_arr is not None
+    origin = None
+    if home is not None:   # the local frame's origin: home's geodetic position less its NED
+        origin = tuple(float(v) for v in _origin_of_home(home, home_ned))
     return FlightData(str(path), track_arr, series(att), None, None, series(servo), "PWM us",
-                      np.array(battery) if battery else None, modes, home_ned, waypoints)
+                      np.array(battery) if battery else None, modes, home_ned, waypoints,
+                      origin)
+
+
+def _origin_of_home(home, home_ned: np.ndarray) -> tuple[float, float, float]:
+    """Geodetic origin of the local frame from HOME_POSITION (its lat/lon/alt and x, y, z)."""
+    from sitl.sensors.geo import ned_to_geodetic
+
+    lat, lon, alt = home.latitude * 1e-7, home.longitude * 1e-7, home.altitude / 1000.0
+    lat0, lon0, alt0 = ned_to_geodetic(-home_ned[0], -home_ned[1], -home_ned[2], lat, lon, alt)
+    return lat0, lon0, alt0
+
+
+def with_plan(data: FlightData, plan: "PlanFile") -> FlightData:
+    """data with the plan's mission waypoints in place of any from the log, in the log's
+    local frame (origin: the log's, else the plan's planned home, else its first item)."""
+    from sitl.autopilot.mission import item_ned
+
+    positioned = [it for it in plan.mission if it.x or it.y]
+    if not positioned:
+        return data
+    origin = data.origin or plan.planned_home or (positioned[0].x * 1e-7,
+                                                   positioned[0].y * 1e-7, 0.0)
+    home = data.home_ned
+    wps = np.array([item_ned(it, home, home, origin) for it in positioned]).reshape(-1, 3)
+    return dataclasses.replace(data, waypoints_ned=wps)
 
 
 def load_flight(path: str | Path) -> FlightData:

@@ -9,7 +9,8 @@ Every test gets a fresh vehicle on free ports, stopped afterwards even when the 
 a failing test's report names the vehicle's .tlog and shows what the vehicle said last.
 The vehicle offers the ground truth, its STATUSTEXTs so far, fault injection and the clock
 (`sitl.testing.harness.Harness`).  Options: ``--sitl-speed-factor X``, ``--sitl-scenario
-FILE``, ``--sitl-count N`` (a swarm in one process: vehicle k has system id k+1 and MAVSDK
+FILE``, ``--sitl-mission FILE.plan`` (the vehicle starts with that mission, geofence and
+rally points loaded), ``--sitl-count N`` (a swarm in one process: vehicle k has system id k+1 and MAVSDK
 address ``sitl_vehicle.mavsdk_address_of(k)``), ``--sitl-shared`` (one process for the
 session, every vehicle reset between tests: forced disarm, parameters to defaults, reboot to
 the start state — no process start per test), ``--sitl-lockstep`` (the vehicle's clock
@@ -41,6 +42,8 @@ def pytest_addoption(parser: pytest.Parser) -> None:
                     help="speed factor of the sitl_vehicle fixture's vehicle (default 5)")
     group.addoption("--sitl-scenario", default=None,
                     help="scenario TOML for the sitl_vehicle fixture (default: seed X vehicle)")
+    group.addoption("--sitl-mission", default=None,
+                    help="QGroundControl .plan loaded into the sitl_vehicle fixture's vehicle")
     group.addoption("--sitl-count", type=int, default=1,
                     help="vehicles in the sitl_vehicle fixture's process (default 1)")
     group.addoption("--sitl-shared", action="store_true",
@@ -55,6 +58,9 @@ def _start(cfg: pytest.Config, log_dir: Path):
 
     scenario = cfg.getoption("sitl_scenario")
     args = ["--config", str(Path(scenario).resolve())] if scenario else []
+    mission = cfg.getoption("sitl_mission")
+    if mission:
+        args += ["--mission", str(Path(mission).resolve())]
     return live_vehicle(*args, speed_factor=cfg.getoption("sitl_speed_factor"), log_dir=log_dir,
                         count=cfg.getoption("sitl_count"), instrumented=True,
                         lockstep=cfg.getoption("sitl_lockstep"))
