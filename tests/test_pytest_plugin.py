@@ -225,3 +225,34 @@ def test_the_harness_link_silences_every_stream_of_its_link():
 
     streamed = {mav.mavlink_map[i].msgname for i in DEFAULT_RATES_HZ[LinkProfile.NORMAL]}
     assert set(STREAMS) == streamed - {"HEARTBEAT"}
+
+
+MISSION_TESTS = '''
+import os
+os.environ["MAVLINK20"] = "1"
+from pymavlink import mavutil
+M = mavutil.mavlink
+
+
+def test_starts_with_the_plan_loaded_and_flies_it(sitl_vehicle):
+    c = mavutil.mavlink_connection(sitl_vehicle.pymavlink_address, source_system=255,
+                                   source_component=190)
+    assert c.wait_heartbeat(timeout=10)
+    for mtype, n in ((0, 7), (1, 4), (2, 2)):
+        c.mav.mission_request_list_send(1, 1, mtype)
+        m = c.recv_match(type="MISSION_COUNT", blocking=True, timeout=3)
+        assert (m.mission_type, m.count) == (mtype, n)
+    c.mav.command_long_send(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+    c.mav.command_long_send(1, 1, M.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0)
+    assert sitl_vehicle.wait_for_statustext("Mission finished", timeout_s=60).sysid == 1
+    assert sitl_vehicle.truth().t_s > 30.0     # the whole plan, not a shortcut
+    c.close()
+'''
+
+
+def test_plugin_mission_option_starts_the_vehicle_with_a_plan(pytester):
+    pytester.makepyfile(test_plan=MISSION_TESTS)
+    result = pytester.runpytest_subprocess(
+        "-p", "no:cacheprovider", "--sitl-speed-factor", "10",
+        "--sitl-mission", str(ROOT / "configs" / "missions" / "five_waypoints.plan"))
+    result.assert_outcomes(passed=1)
