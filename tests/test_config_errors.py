@@ -144,7 +144,7 @@ def test_the_shipped_configs_are_valid():
         assert (r.idle_speed, r.thrust_to_weight, r.custom) == (100.0, 2.0, None)
 
     assert {f.stem for f in SCENARIOS.glob("*.toml")} == {
-        "seed_hover", "swarm4", "takeoff_hold_land", "wind_faults"}
+        "seed_hover", "swarm4", "takeoff_hold_land", "wind_faults", "plan_mission"}
     hover = load_scenario(SCENARIOS / "seed_hover.toml")
     c = hover.config
     assert hover.vehicle_path == VEHICLES / "seed_x.toml" and hover.vehicle.name == "seed_x"
@@ -193,6 +193,11 @@ def test_the_shipped_configs_are_valid():
     assert [(f.t, f.kind, f.target, f.instance) for f in c.faults] == [
         (15.0, "off", "gps", 0), (25.0, "off", "motor", 1)]
     assert _kinds(c.setpoints) == [(0.0, "hold", None)]
+
+    flown = load_scenario(SCENARIOS / "plan_mission.toml")
+    c = flown.config
+    assert c.mission == "../missions/five_waypoints.plan" and c.initial.position == [0.0] * 3
+    assert _kinds(c.setpoints) == [(0.0, "arm", None), (0.5, "mission", None)]
 
 
 def test_missing_scenario_file(tmp_path):
