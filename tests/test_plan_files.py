@@ -128,10 +128,11 @@ def test_cli_refuses_a_bad_plan_with_one_line_and_exit_2(tmp_path):
     ports = ("--api-port-base", str(api), "--api-local-base", str(api_local), "--gcs-port",
              str(gcs), "--gcs-local-base", str(gcs_local))
     for args in (("run", "--mission", str(bad), "--free-run", "--duration", "1", *ports),
-                 ("simulate", str(scenario)), ("plot", str(csv), "--plan", str(bad))):
+                 ("simulate", str(scenario)), ("check-config", str(scenario)),
+                 ("plot", str(csv), "--plan", str(bad))):
         done = _sitl(*args)
         assert done.returncode == 2, (args, done.stderr)
-        lines = done.stderr.strip().splitlines()
+        lines = [ln for ln in done.stderr.strip().splitlines() if not ln.startswith("hint:")]
         assert len(lines) == 1 and "Traceback" not in done.stderr, done.stderr
         assert done.stdout == ""
         assert lines[0] == f"sitl: error: {bad}: key 'mission.items[2]': command 16 in frame " \
@@ -170,11 +171,16 @@ def test_api_flies_a_plan_and_a_bad_one_replaces_nothing(tmp_path):
     assert v.mode is FlightMode.MISSION and v.truth.pos_ned_m[2] < -8.0   # took off, flying
 
 
-def test_scenario_key_loads_the_plan_relative_to_the_scenario(tmp_path):
+@pytest.mark.parametrize("first", ["arm", "mission"])
+def test_scenario_key_loads_the_plan_relative_to_the_scenario(tmp_path, first):
+    """Started by a setpoint after arming, or at arming (Mission mode chosen on the ground)."""
     (tmp_path / "m.plan").write_text(PLAN.read_text())
     scenario = tmp_path / "s.toml"
-    scenario.write_text(SCENARIO_OF.format(vehicle=ROOT / "configs/vehicles/seed_x.toml",
-                                           plan="m.plan"))
+    text = SCENARIO_OF.format(vehicle=ROOT / "configs/vehicles/seed_x.toml", plan="m.plan")
+    if first == "mission":
+        text = text.replace('kind = "arm"', 'kind = "ARM"').replace(
+            'kind = "mission"', 'kind = "arm"').replace('kind = "ARM"', 'kind = "mission"')
+    scenario.write_text(text)
     sim = Sim.from_scenario(scenario)
     sim.run_until(10.0)
     v = sim.vehicle(0)

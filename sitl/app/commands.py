@@ -114,7 +114,16 @@ def cmd_params(args: argparse.Namespace) -> int:
 
 
 def cmd_check_config(args: argparse.Namespace) -> int:
+    from sitl.autopilot.plan_file import read_plan
+    from sitl.config.loader import load_scenario, read_toml
     from sitl.config.report import describe
 
-    print("\n".join(describe(args.file)))
+    lines = describe(args.file)
+    if "mission" in read_toml(Path(args.file)):   # its plan file, checked as sitl run reads it
+        scenario = load_scenario(args.file)
+        assert scenario.config.mission is not None
+        plan = read_plan(scenario.path.parent / scenario.config.mission)
+        lines.append(f"plan {plan.path.name}: {len(plan.mission)} mission items, "
+                     f"{len(plan.fence)} fence items, {len(plan.rally)} rally points")
+    print("\n".join(lines))
     return 0

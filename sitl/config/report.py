@@ -63,6 +63,8 @@ def describe(path: str | Path) -> list[str]:
         f"{c.home.altitude:g} m AMSL",
         f"  sensor noise         {'on' if c.sensors.noise else 'off'}",
     ]
+    if c.mission is not None:
+        lines.append(f"  mission plan         {p.parent / c.mission}")
     if c.input is not None:
         lines.append(f"  rotor speeds         {c.input.rotor_speeds} rad/s")
     for name, value in c.params.items():
