@@ -25,12 +25,13 @@ from conftest import HOME, download
 from live_vehicle import ROOT, live_vehicle
 from sitl.autopilot.mission import NAV_WAYPOINT, item_ned
 from sitl.autopilot.plan_file import read_plan
+from sitl.output.flightlog import from_tlog, with_plan
 
 log_subscribe(lambda *a: True)
 PLAN = ROOT / "configs" / "missions" / "five_waypoints.plan"
 SCENARIO = ROOT / "configs" / "scenarios" / "plan_mission.toml"
 ACCEPT_M = 1.0        # a waypoint counts as reached within this distance (PX4's NAV_ACC_RAD 2 m)
-SAME_PATH_M = 0.5     # the largest distance allowed between the two tracks
+SAME_PATH_M = 0.1     # the largest distance allowed between the two tracks
 
 
 def _waypoints_ned() -> np.ndarray:
@@ -53,8 +54,8 @@ def _visits(t_s: np.ndarray, ned: np.ndarray, wps: np.ndarray) -> tuple[list[flo
 
 
 def _track_gap_m(a: np.ndarray, b: np.ndarray) -> float:
-    """The largest distance from a point of one track to the other track (both ways)."""
-    a, b = a[::20], b[::20]
+    """The largest distance from a point of one track to the other track (both ways); both
+    come every 20 ms of sim time."""
     d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2)
     return float(max(d.min(axis=1).max(), d.min(axis=0).max()))
 
@@ -93,6 +94,11 @@ def test_plan_flies_alike_from_simulate_and_from_run_with_mavsdk(tmp_path, mavli
             assert len(got) == {0: 7, 1: 4, 2: 2}[mtype]
         asyncio.run(asyncio.wait_for(_fly_with_mavsdk(v.mavsdk_address), 120))
         assert c.expect_text("Mission finished", 5.0, since=0) is not None
+    # sitl plot --plan: the plan's waypoints in the tlog's frame, where the downloaded ones are
+    logged = from_tlog(v.tlog)
+    drawn = with_plan(logged, plan).waypoints_ned
+    assert drawn.shape == (7, 3) and np.allclose(drawn[1:6], wps, atol=0.05), drawn
+    assert np.allclose(logged.waypoints_ned[:, :2], drawn[:, :2], atol=0.05)
     run = np.loadtxt(truth, delimiter=",", skiprows=1, usecols=(0, 2, 3, 4))
     run_t, run_ned = _flight(run[:, 0] * 1e-6, run[:, 1:4])
 
@@ -104,7 +110,7 @@ def test_plan_flies_alike_from_simulate_and_from_run_with_mavsdk(tmp_path, mavli
     lag = np.array(run_when) - run_t[0] - (np.array(sim_when) - sim_t[0])
     assert np.abs(lag).max() < 0.1, lag
     assert abs((run_t[-1] - run_t[0]) - (sim_t[-1] - sim_t[0])) < 0.1
-    gap = _track_gap_m(sim_ned, run_ned)
+    gap = _track_gap_m(sim_ned[::20], run_ned[::5])   # rows at 1 kHz and at 250 Hz
     assert gap < SAME_PATH_M, gap
     print(f"waypoint misses sim {np.round(sim_miss, 3)} run {np.round(run_miss, 3)} m; "
           f"lag {np.round(lag, 3)} s; track gap {gap:.3f} m; airborne sim "
