@@ -47,7 +47,20 @@ def test_the_plan_becomes_the_items_an_upload_would_store():
     assert all(it.mission_type == 1 for it in plan.fence)
     assert [it.command for it in plan.rally] == [ms.NAV_RALLY_POINT] * 2
     assert all(it.mission_type == 2 and it.z == 10.0 for it in plan.rally)
+    assert all(it.autocontinue == 0 for it in plan.fence + plan.rally)   # as QGC sends them
     assert plan.planned_home == HOME
+
+
+def test_fence_circles_and_breach_return_follow_the_polygons():
+    raw = _plan()
+    raw["geoFence"]["circles"] = [{"circle": {"center": [47.3978, 8.5456], "radius": 25.5},
+                                   "inclusion": False, "version": 1}]
+    raw["geoFence"]["breachReturn"] = [47.3979, 8.5457, 12.0]
+    fence = parse_plan(json.dumps(raw)).fence
+    assert [it.command for it in fence] == [5001] * 4 + [5004, 5000]
+    assert (fence[4].param1, fence[4].x, fence[4].y) == (25.5, 473978000, 85456000)
+    assert (fence[5].frame, fence[5].z) == (ms.FRAME_GLOBAL_RELATIVE_ALT, 12.0)
+    assert [it.seq for it in fence] == list(range(6))
 
 
 def _mutate(plan: dict, where: str, value) -> dict:
@@ -83,6 +96,8 @@ BAD = {
                            "geoFence.circles[0]", "radius"),
     "rally_point_of_two": ("rallyPoints.points.1", [47.39, 8.54], "rallyPoints.points[1]",
                            "[latitude, longitude, altitude]"),
+    "breach_return_of_two": ("geoFence.breachReturn", [47.39, 8.54], "geoFence.breachReturn",
+                             "[latitude, longitude, altitude]"),
     "wrong_file_type": ("fileType", "Mission", None, "fileType must be one of Plan"),
 }
 

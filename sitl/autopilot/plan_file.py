@@ -3,8 +3,9 @@ stored items the mission protocol keeps (what a MAVLink upload of the same plan 
 
 The format is QGroundControl's ("fileType": "Plan", "version": 1): `mission.items` are
 SimpleItems (command, frame, params[7] with null for NaN, autoContinue); `geoFence.polygons`
-and `geoFence.circles` become MAV_CMD_NAV_FENCE_* items, `rallyPoints.points` become
-MAV_CMD_NAV_RALLY_POINT items, each in the frame QGroundControl uploads them with.  A file is
+and `geoFence.circles` (and `breachReturn`) become MAV_CMD_NAV_FENCE_* items,
+`rallyPoints.points` become MAV_CMD_NAV_RALLY_POINT items, each with the frame and fields
+QGroundControl uploads them with (its GeoFenceManager and RallyPointManager).  A file is
 read whole and checked whole before anything is used: any problem is one ConfigError naming
 the file and the item, and no vehicle gets a part of the plan.  Mission items pass the same
 check as an uploaded item (sitl.autopilot.mission.validate_item) and the same capacity.
@@ -21,7 +22,8 @@ from typing import Any
 
 from sitl.autopilot import mission as ms
 from sitl.autopilot.geofence import (FENCE_CIRCLE_EXCLUSION, FENCE_CIRCLE_INCLUSION,
-                                     FENCE_POLYGON_EXCLUSION, FENCE_POLYGON_INCLUSION)
+                                     FENCE_POLYGON_EXCLUSION, FENCE_POLYGON_INCLUSION,
+                                     FENCE_RETURN_POINT)
 from sitl.config.errors import ConfigError
 from sitl.config.untrusted import FLOAT32_MAX, Fields, JsonLimits, Refused, decode, shown
 
@@ -124,7 +126,7 @@ def _fence(obj: Any) -> list[ms.MissionItem]:
                 raise Refused(f"a polygon needs at least 3 vertices, got {len(verts)}")
             for j, v in enumerate(verts):
                 x, y = _lat_lon(v, f"vertex {j}")
-                items.append(ms.MissionItem(len(items), ms.FRAME_GLOBAL, cmd, 0, 1,
+                items.append(ms.MissionItem(len(items), ms.FRAME_GLOBAL, cmd, 0, 0,
                                             float(len(verts)), 0.0, 0.0, 0.0, x, y, 0.0,
                                             FENCE_TYPE))
         except Refused as exc:
@@ -137,11 +139,31 @@ def _fence(obj: Any) -> list[ms.MissionItem]:
             c = Fields(circle.get("circle"), "circle")
             x, y = _lat_lon(circle["circle"].get("center"), "center")
             radius = c.number("radius", 0.0, MAX_RADIUS_M, lo_open=True, unit="m")
-            items.append(ms.MissionItem(len(items), ms.FRAME_GLOBAL, cmd, 0, 1, radius, 0.0,
+            items.append(ms.MissionItem(len(items), ms.FRAME_GLOBAL, cmd, 0, 0, radius, 0.0,
                                         0.0, 0.0, x, y, 0.0, FENCE_TYPE))
         except Refused as exc:
             raise _Located(where, str(exc)) from None
+    point = obj.get("breachReturn") if isinstance(obj, dict) else None
+    if point is not None:   # where QGroundControl's fence returns to, above home
+        try:
+            x, y, alt = _lat_lon_alt(point, "breachReturn")
+        except Refused as exc:
+            raise _Located("geoFence.breachReturn", str(exc)) from None
+        items.append(ms.MissionItem(len(items), ms.FRAME_GLOBAL_RELATIVE_ALT,
+                                    FENCE_RETURN_POINT, 0, 0, 0.0, 0.0, 0.0, 0.0, x, y, alt,
+                                    FENCE_TYPE))
     return items
+
+
+def _lat_lon_alt(value: Any, what: str) -> tuple[int, int, float]:
+    """[latitude, longitude, altitude above home]: degE7, degE7, m."""
+    if not isinstance(value, list) or len(value) != 3:
+        raise Refused(f"{what} is [latitude, longitude, altitude], got {shown(value)}")
+    x, y = _lat_lon(value[:2], what)
+    alt = Fields({"altitude": value[2]}, what).number(
+        "altitude", -ms.MAX_ITEM_ALT_M, ms.MAX_ITEM_ALT_M, unit="m")
+    assert alt is not None
+    return x, y, alt
 
 
 def _rally(obj: Any) -> list[ms.MissionItem]:
@@ -149,14 +171,9 @@ def _rally(obj: Any) -> list[ms.MissionItem]:
     items = []
     for k, point in enumerate(_items(obj, "points", "rallyPoints")):
         try:
-            if not isinstance(point, list) or len(point) != 3:
-                raise Refused(f"a rally point is [latitude, longitude, altitude], got "
-                              f"{shown(point)}")
-            x, y = _lat_lon(point[:2], "the point")
-            alt = Fields({"altitude": point[2]}, "the point").number(
-                "altitude", -ms.MAX_ITEM_ALT_M, ms.MAX_ITEM_ALT_M, unit="m")
+            x, y, alt = _lat_lon_alt(point, "a rally point")
             items.append(ms.MissionItem(k, ms.FRAME_GLOBAL_RELATIVE_ALT, ms.NAV_RALLY_POINT, 0,
-                                        1, 0.0, 0.0, 0.0, 0.0, x, y, alt, RALLY_TYPE))
+                                        0, 0.0, 0.0, 0.0, 0.0, x, y, alt, RALLY_TYPE))
         except Refused as exc:
             raise _Located(f"rallyPoints.points[{k}]", str(exc)) from None
     return items
