@@ -98,6 +98,7 @@ BAD = {
                            "[latitude, longitude, altitude]"),
     "breach_return_of_two": ("geoFence.breachReturn", [47.39, 8.54], "geoFence.breachReturn",
                              "[latitude, longitude, altitude]"),
+    "old_mission_version": ("mission.version", 1, "mission.version", "resave the plan"),
     "wrong_file_type": ("fileType", "Mission", None, "fileType must be one of Plan"),
 }
 

@@ -191,6 +191,11 @@ def _mission(obj: Any) -> tuple[list[ms.MissionItem], tuple[float, float, float]
     if obj is None:
         return [], None
     f = Fields(obj, "mission")
+    try:   # version 1 (QGroundControl before 3.2) kept items in another layout
+        f.integer("version", 2, 2, default=None)
+    except Refused as exc:
+        raise _Located("mission.version", f"{exc} (resave the plan with QGroundControl)") \
+            from None
     home = f.numbers("plannedHomePosition", 3, -FLOAT32_MAX, FLOAT32_MAX, default=None)
     if home is not None and not (abs(home[0]) <= 90 and abs(home[1]) <= 180):
         raise _Located("mission.plannedHomePosition",
