@@ -15,12 +15,16 @@ import math
 import random
 import socket
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
 from pymavlink import mavutil
 
 from conftest import HOLD, OFFBOARD, armed
+from sitl.links.mavlink.services import ftp as F
+from ftp_client import FtpClient, frame as ftp_frame
 from live_vehicle import live_vehicle
 from mavlink_fuzz import Framer, fuzz_frames, hostile_command, hostile_setpoint
 
@@ -129,9 +133,10 @@ def _max_truth_deviation(path: Path, t0_ms: int, t1_ms: int) -> float:
 
 
 def _flight_under_fire(tmp_path: Path, mavlink, frames: list[bytes], label: str,
-                       rate_frames_s: float = SEND_RATE_FRAMES_S) -> dict[str, int]:
+                       rate_frames_s: float = SEND_RATE_FRAMES_S, extra: tuple[str, ...] = (),
+                       after: Callable[[Link], None] | None = None) -> dict[str, int]:
     truth = tmp_path / "truth.csv"
-    with live_vehicle("--truth-log", str(truth), "--truth-rate", "50",
+    with live_vehicle("--truth-log", str(truth), "--truth-rate", "50", *extra,
                       speed_factor=2.0) as v:
         link = Link(mavlink, v.api_port)
         link.take_off_to_hold()
@@ -139,6 +144,8 @@ def _flight_under_fire(tmp_path: Path, mavlink, frames: list[bytes], label: str,
         wall = _throw(v.api_local, frames, rate_frames_s)
         time.sleep(4.5)                      # all processed: the counter report stops changing
         link.final_request()
+        if after is not None:
+            after(link)
         st = link.c.expect("SYS_STATUS", since=link.c.mark())
         time.sleep(2.5)                      # the last counter report
         t1_ms = link.last_pos.time_boot_ms
@@ -212,3 +219,58 @@ def test_setpoints_are_clamped_to_the_vehicle_limits(tmp_path, mavlink):
         assert any("horizontal velocity" in t for t in texts), link.texts
         assert any("vertical velocity" in t for t in texts), link.texts
         assert len(texts) == 2                               # once per kind, not per setpoint
+
+
+FTP_PATHS = (b"/\0", b"/fz\0", b"fz/a.bin\0", b"../x\0", b"/../../etc\0", b"/etc/passwd\0",
+             b"fz\0fz2\0", b"\xff\xfe\0", b"", b"fz/a.bin")
+_ftp_request = st.builds(
+    ftp_frame, seq=st.integers(0, 0xFFFF), opcode=st.integers(0, 20) | st.integers(0, 255),
+    data=st.sampled_from(FTP_PATHS) | st.binary(max_size=239),
+    session=st.integers(0, 3) | st.integers(0, 255),
+    offset=st.integers(0, 600) | st.integers(0, 0xFFFFFFFF),
+    size=st.none() | st.integers(0, 255))
+_ftp_mutated = st.tuples(_ftp_request, st.lists(st.tuples(st.integers(0, 250),
+                                                          st.integers(0, 255)), max_size=6))
+
+
+def _ftp_payloads(n: int) -> list[list[int]]:
+    """n FTP payloads from hypothesis, seeded (derandomized): well-formed requests of every
+    opcode, random opcodes, sizes, sessions, offsets and paths, and byte-mutated ones."""
+    out: list[list[int]] = []
+
+    @settings(max_examples=n, derandomize=True, database=None, deadline=None,
+              suppress_health_check=list(HealthCheck))
+    @given(st.one_of(_ftp_request, _ftp_mutated))
+    def collect(p) -> None:
+        if isinstance(p, tuple):
+            p, edits = p
+            p = list(p)
+            for i, b in edits:
+                p[i] = b
+        out.append(p)
+
+    collect()
+    return out[:n]
+
+
+def test_fuzzed_ftp_payloads_in_flight(tmp_path, mavlink):
+    """Random and mutated FTP requests while hovering: no crash, the hold keeps, and a
+    well-formed request is answered afterwards."""
+    framer = Framer()
+    payloads = _ftp_payloads(3000)
+    frames = [framer.pack(M.MAVLink_file_transfer_protocol_message(0, 1, 1, p))
+              for p in payloads]
+    root = tmp_path / "root"
+
+    def ftp_answers(link: Link) -> None:
+        ftp = FtpClient(link.c, seq=40000)
+        assert ftp.request(F.RESET).opcode == F.ACK
+        listing = ftp.path(F.LIST, "/")
+        assert listing.opcode == F.ACK, listing
+        assert ftp.path(F.OPEN_RO, "/../x").nak == F.ERR_FILE_PROTECTED
+
+    counts = _flight_under_fire(tmp_path, mavlink, frames, "fuzzed FTP", rate_frames_s=2000,
+                                extra=("--ftp-root", str(root)), after=ftp_answers)
+    assert counts["ref"] > 100, counts          # malformed ones refused and counted
+    assert root.is_dir() and all(root in p.resolve().parents or p.resolve() == root
+                                 for p in root.rglob("*"))

@@ -97,6 +97,11 @@ def _add_run_parser(sub) -> None:
                      help="print every STATUSTEXT (arming, modes, failsafes, ...) and the "
                      "mission's progress with its sim time, like PX4's console")
     run.add_argument("--log", metavar="DIR", help="write a .tlog of every message in and out")
+    run.add_argument("--ftp-root", metavar="DIR",
+                     help="the directory MAVLink FTP serves (default: the --log DIR, where "
+                     "flight logs show as log/; else a temporary directory)")
+    run.add_argument("--ftp-max-file-mb", type=_positive_float, default=64.0, metavar="MB",
+                     help="largest file an FTP upload may write, in MiB")
     run.add_argument("--link", action="append", default=[], metavar="URL",
                      help="add a link: udpout:HOST:PORT, udpin:HOST:PORT or tcpin:HOST:PORT "
                      "(e.g. tcpin:127.0.0.1:5760 for MAVProxy's tcp:127.0.0.1:5760)")

@@ -131,6 +131,7 @@ def _check(args: argparse.Namespace, parser: argparse.ArgumentParser):
 def _build(args: argparse.Namespace, scenario, links, signing_key,
            beacon: "BootBeacon", zen) -> tuple["Runtime", list[str]]:
     from sitl.app.vehicles import LinkPorts, RunOptions, build_runtime
+    from sitl.links.sandbox import FileLimits
     from sitl.links.mavlink.endpoints import EndpointError
 
     options = RunOptions(
@@ -139,7 +140,8 @@ def _build(args: argparse.Namespace, scenario, links, signing_key,
         lockstep=args.lockstep or (zen is not None and zen.lockstep), home=args.home,
         extra_links=links,
         log_dir=Path(args.log) if args.log else None, duration_s=args.duration,
-        signing_key=signing_key,
+        signing_key=signing_key, ftp_root=Path(args.ftp_root) if args.ftp_root else None,
+        ftp_limits=FileLimits(max_file_bytes=int(args.ftp_max_file_mb * 1024 * 1024)),
         ports=LinkPorts(args.api_port_base, args.api_local_base, args.gcs_port,
                         args.gcs_local_base, args.bind))
     try:

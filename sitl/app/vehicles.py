@@ -14,6 +14,7 @@ from sitl.links.mavlink.boot import BootBeacon
 from sitl.links.mavlink.endpoints import EndpointSpec, UdpEndpoint, open_endpoint
 from sitl.links.mavlink.link import MavlinkLink
 from sitl.links.mavlink.messages import LinkContext, LinkProfile
+from sitl.links.sandbox import FileLimits, Sandbox
 from sitl.links.tlog import TlogWriter
 from sitl.output.logfile import LogAlarm
 from sitl.engine.build import (
@@ -54,6 +55,14 @@ class RunOptions:
     gcs_link: bool = True
     duration_s: float | None = None   # stop after this much simulated time
     signing_key: bytes | None = dataclasses.field(default=None, repr=False)  # MAVLink 2 signing
+    ftp_root: Path | None = None      # MAVLink FTP's root (default: log_dir, else a temp dir)
+    ftp_limits: FileLimits = FileLimits()
+
+
+def ftp_root(options: RunOptions) -> Path | None:
+    """Where MAVLink FTP is rooted: the option, else the log directory (its flight logs then
+    show as `log/`, where PX4 keeps them), else None (a temporary directory per vehicle)."""
+    return options.ftp_root or options.log_dir
 
 
 def _clock_kind(options: RunOptions) -> ClockKind:
@@ -105,7 +114,8 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
         lat0, lon0, alt0 = engine.ports[k].origin   # its local frame's geodetic origin
         ctx = LinkContext(sysid=sysid, motor_order=px4.px4_motor_order(sim.models[k].rotors),
                           wall_epoch_us=wall_epoch_us, home_alt_m=alt0, home_lat_deg=lat0,
-                          home_lon_deg=lon0)
+                          home_lon_deg=lon0,
+                          files=Sandbox(ftp_root(options), options.ftp_limits))
         tlog = TlogWriter(options.log_dir / f"vehicle{sysid}.tlog") if options.log_dir else None
         if tlog is not None:
             tlogs.append((tlog, k))

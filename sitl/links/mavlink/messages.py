@@ -19,6 +19,7 @@ from sitl.physics.state import EULER, OMEGA, POS, QUAT, VEL, YAW
 from sitl.sensors.geo import ned_to_geodetic
 from sitl.engine.snapshot import VehicleSnapshot
 from sitl.links.mavlink import px4
+from sitl.links.sandbox import Sandbox
 
 SENSORS = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL
            | mav.MAV_SYS_STATUS_SENSOR_3D_MAG | mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
@@ -46,6 +47,7 @@ class LinkContext:
     rx_rejected: int = 0      # unsigned / badly signed with signing on; count2
     rx_dropped: int = 0       # inbox full (flood); count3
     sp_clamped: int = 0       # setpoints clamped to the limits; count4
+    files: Sandbox | None = None   # the vehicle's FTP root (None: a temporary directory)
 
 
 def _ms(s: VehicleSnapshot) -> int:

@@ -11,6 +11,7 @@ from sitl.links.mavlink.services.action import ActionService
 from sitl.links.mavlink.services.actuators import ActuatorTestService
 from sitl.links.mavlink.services.base import CommandArgs, Reply, Service, ServiceFactory
 from sitl.links.mavlink.services.commands import CommandService
+from sitl.links.mavlink.services.ftp import FtpService
 from sitl.links.mavlink.services.heartbeat import HeartbeatService
 from sitl.links.mavlink.services.missions import MissionService
 from sitl.links.mavlink.services.offboard import OffboardService
@@ -34,6 +35,7 @@ SERVICES: tuple[ServiceFactory, ...] = (
     TuneService,          # PLAY_TUNE accepted (nothing to play)
     RoiService,           # DO_SET_ROI_LOCATION / _NONE / DO_SET_ROI -> face a point
     ActuatorTestService,  # DO_MOTOR_TEST / ACTUATOR_TEST while disarmed
+    FtpService,           # FILE_TRANSFER_PROTOCOL over the vehicle's sandboxed file root
 )
 
 __all__ = ["SERVICES", "CommandArgs", "Reply", "Service", "ServiceFactory"]
