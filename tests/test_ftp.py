@@ -224,3 +224,23 @@ def test_ten_parallel_sessions_never_mix_data(served, mavlink):
     c.mav.srcComponent = 190
     for comp in files:
         os.unlink(root / f"p{comp}.bin")
+
+
+def test_root_defaults_to_the_log_directory_else_a_temporary_one(tmp_path, mavlink):
+    """With --log DIR the flight-log folder is /log at the FTP root (as PX4 shows
+    /fs/microsd/log); without, the root is an empty temporary directory."""
+    (tmp_path / "log" / "2026-01-01").mkdir(parents=True)
+    (tmp_path / "log" / "2026-01-01" / "12_00_00.ulg").write_bytes(b"ULog")
+    with live_vehicle(log_dir=tmp_path, speed_factor=5.0) as v:
+        ftp = FtpClient(mavlink(v.pymavlink_address))
+        listing = ftp.path(F.LIST, "/")
+        assert b"Dlog\0" in listing.data and b"Fvehicle1.tlog\t" in listing.data, listing
+        day = ftp.path(F.LIST, "/fs/microsd/log/2026-01-01")
+        assert day.data == b"F12_00_00.ulg\t4\0"
+    with live_vehicle(speed_factor=5.0) as v:
+        ftp = FtpClient(mavlink(v.pymavlink_address))
+        empty = ftp.path(F.LIST, "/")
+        assert empty.opcode == F.ACK and empty.data == b""
+        assert ftp.path(F.CREATE_DIR, "/made").opcode == F.ACK
+        assert ftp.path(F.LIST, "/").data == b"Dmade\0"
+        assert not (tmp_path / "made").exists()

@@ -1,6 +1,7 @@
 """Per-channel input counters and their rate-limited report, for every channel that is not a
 MAVLink link (those count in sitl.links.mavlink.guard): the clock control port, Zenoh
-commands and queries, the world protocol, and later FTP, log download, MANUAL_CONTROL.
+commands and queries, the world protocol, and later log download, MANUAL_CONTROL (MAVLink
+FTP is a link service: its refusals count in its link's report).
 
 The rule: everything a channel receives is counted (rx); what cannot be parsed (too big, not
 UTF-8, not JSON, too deep) is `bad`; what parses but is refused for its content (a field out

@@ -33,8 +33,9 @@ if TYPE_CHECKING:
 
 HEADER = struct.Struct("<HBBBBBBI")
 MAX_DATA = 251 - HEADER.size        # 239
+MAX_CLIENTS = 64                    # remembered last answers (for retries)
 BURST_BYTES = 35000                 # PX4's empirical burst length
-BURST_CHUNKS_PER_TICK = 4           # streamed per control period and burst
+BURST_CHUNKS_PER_TICK = 16          # per control period and burst: ~1 MB/s at 250 Hz
 
 (NONE, TERMINATE, RESET, LIST, OPEN_RO, READ, CREATE, WRITE, REMOVE_FILE, CREATE_DIR,
  REMOVE_DIR, OPEN_WO, TRUNCATE, RENAME, CRC32, BURST_READ) = range(16)
@@ -127,6 +128,8 @@ class FtpService:
         if answer is None:      # a burst: its chunks follow
             self._last.pop(client, None)
             return
+        if len(self._last) >= MAX_CLIENTS and client not in self._last:
+            self._last.clear()      # spoofed ids by the thousand: forget the old answers
         self._last[client] = (raw, answer)
         self._send(client, answer)
 
