@@ -141,8 +141,8 @@ def test_nak_codes_are_px4s(served, mavlink):
     mark = c.mark()
     nak = ftp.request(F.WRITE, b"z" * 10, session=created.session, offset=limit - 5)
     assert nak.nak == F.ERR_FAIL_ERRNO and nak.data[1] == errno.ENOSPC
-    assert any("FTP: upload refused" in t for t in c.texts(mark) or
-               [c.expect_text("FTP: upload refused", since=mark).text])
+    assert c.expect_text("FTP upload refused", since=mark).text == \
+        f"FTP upload refused: file > {limit} bytes"
     assert ftp.request(F.RESET).opcode == F.ACK
     assert ftp.request(F.READ, session=created.session).nak == F.ERR_INVALID_SESSION
 

@@ -107,8 +107,7 @@ class Sandbox:
     def check_size(self, size: int) -> None:
         """Refuse a file that would grow beyond the limit (NO_SPACE, with the reason)."""
         if size > self.limits.max_file_bytes:
-            raise FsError(Problem.NO_SPACE, f"a file may hold at most "
-                          f"{self.limits.max_file_bytes} bytes")
+            raise FsError(Problem.NO_SPACE, f"file > {self.limits.max_file_bytes} bytes")
 
     def not_root(self, path: Path) -> None:
         """Refuse an operation on the root itself (removing or renaming it)."""
@@ -181,8 +180,8 @@ class Sessions:
             raise FsError(Problem.ERRNO, "opened for reading", errno.EBADF)
         self.sandbox.check_size(offset + len(data))
         if session.written + len(data) > self.sandbox.limits.max_session_bytes:
-            raise FsError(Problem.NO_SPACE, f"a session may write at most "
-                          f"{self.sandbox.limits.max_session_bytes} bytes")
+            raise FsError(Problem.NO_SPACE,
+                          f"session > {self.sandbox.limits.max_session_bytes} bytes")
         try:
             n = os.pwrite(session.file.fileno(), data, offset)
         except OSError as exc:

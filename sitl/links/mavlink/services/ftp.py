@@ -123,7 +123,7 @@ class FtpService:
             if exc.problem in REFUSED:
                 self.link.refused()
             if exc.problem is fs.Problem.NO_SPACE:
-                self.link.port.post(Notice(Severity.WARNING, f"FTP: upload refused: {exc}"))
+                self.link.port.post(Notice(Severity.WARNING, f"FTP upload refused: {exc}"))
             answer = self._nak(req, nak_data(exc))
         if answer is None:      # a burst: its chunks follow
             self._last.pop(client, None)
