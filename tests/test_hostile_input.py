@@ -2,8 +2,9 @@
 
 The vehicle (a real `sitl run`) takes off to a hold; then a raw UDP socket throws at its API
 link >= 100 000 random and mutated MAVLink frames (every message of the common dialect with
-random field values, bit flips, truncations, splices, garbage, MAVLink 1), or hostile values in
-every command and setpoint field.  It must keep its hold within 0.5 m (ground truth), answer a
+random field values, bit flips, truncations, splices, garbage, MAVLink 1), hostile values in
+every command and setpoint field, or random and mutated MAVLink FTP payloads (hypothesis,
+derandomized).  It must keep its hold within 0.5 m (ground truth), answer a
 final pymavlink request, never print a traceback, and report what it dropped in its counters
 (STATUSTEXT "Link api: ..." and SYS_STATUS).
 """
