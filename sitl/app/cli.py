@@ -106,6 +106,11 @@ def _add_run_parser(sub) -> None:
     run.add_argument("--tlog-wall-time", action="store_true",
                      help="stamp .tlog records with the wall clock (default: the run's start "
                      "plus sim time, the flight's own time axis)")
+    run.add_argument("--ftp-root", metavar="DIR",
+                     help="the directory MAVLink FTP serves (default: the vehicle's folder "
+                     "of --log DIR, where its ULogs show as log/; else a temporary directory)")
+    run.add_argument("--ftp-max-file-mb", type=_positive_float, default=64.0, metavar="MB",
+                     help="largest file an FTP upload may write, in MiB")
     run.add_argument("--link", action="append", default=[], metavar="URL",
                      help="add a link: udpout:HOST:PORT, udpin:HOST:PORT or tcpin:HOST:PORT "
                      "(e.g. tcpin:127.0.0.1:5760 for MAVProxy's tcp:127.0.0.1:5760)")

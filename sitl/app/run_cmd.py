@@ -133,6 +133,7 @@ def _check(args: argparse.Namespace, parser: argparse.ArgumentParser):
 def _build(args: argparse.Namespace, scenario, links, signing_key,
            beacon: "BootBeacon", zen) -> tuple["Runtime", list[str]]:
     from sitl.app.vehicles import LinkPorts, RunOptions, build_runtime
+    from sitl.links.sandbox import FileLimits
     from sitl.links.mavlink.endpoints import EndpointError
 
     options = RunOptions(
@@ -142,7 +143,8 @@ def _build(args: argparse.Namespace, scenario, links, signing_key,
         extra_links=links,
         log_dir=Path(args.log) if args.log else None, duration_s=args.duration,
         log_from_boot=args.log_from_boot, tlog_wall_time=args.tlog_wall_time,
-        signing_key=signing_key,
+        signing_key=signing_key, ftp_root=Path(args.ftp_root) if args.ftp_root else None,
+        ftp_limits=FileLimits(max_file_bytes=int(args.ftp_max_file_mb * 1024 * 1024)),
         ports=LinkPorts(args.api_port_base, args.api_local_base, args.gcs_port,
                         args.gcs_local_base, args.bind))
     try:

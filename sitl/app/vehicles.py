@@ -14,6 +14,7 @@ from sitl.links.mavlink.boot import BootBeacon
 from sitl.links.mavlink.endpoints import EndpointSpec, UdpEndpoint, open_endpoint
 from sitl.links.mavlink.link import MavlinkLink
 from sitl.links.mavlink.messages import LinkContext, LinkProfile
+from sitl.links.sandbox import FileLimits, Sandbox
 from sitl.links.tlog import TlogWriter
 from sitl.output.logfile import LogAlarm
 from sitl.output.ulog import SystemInfo, ULogRecorder, vehicle_dir
@@ -57,6 +58,8 @@ class RunOptions:
     signing_key: bytes | None = dataclasses.field(default=None, repr=False)  # MAVLink 2 signing
     log_from_boot: bool = False       # the first ULog starts at boot (PX4's SDLOG_MODE 1)
     tlog_wall_time: bool = False      # .tlog stamps: wall clock (default: epoch + sim time)
+    ftp_root: Path | None = None      # MAVLink FTP's root (default: the vehicle's log folder)
+    ftp_limits: FileLimits = FileLimits()
 
 
 def _clock_kind(options: RunOptions) -> ClockKind:
@@ -111,7 +114,8 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
         lat0, lon0, alt0 = engine.ports[k].origin   # its local frame's geodetic origin
         ctx = LinkContext(sysid=sysid, motor_order=px4.px4_motor_order(sim.models[k].rotors),
                           wall_epoch_us=wall_epoch_us, home_alt_m=alt0, home_lat_deg=lat0,
-                          home_lon_deg=lon0, log_root=roots[k])
+                          home_lon_deg=lon0, log_root=roots[k],
+                          files=Sandbox(options.ftp_root or roots[k], options.ftp_limits))
         tlog = TlogWriter(log_dir / f"vehicle{sysid}.tlog", stamp) if log_dir else None
         if tlog is not None:
             tlogs.append((tlog, k))

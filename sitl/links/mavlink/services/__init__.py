@@ -12,6 +12,7 @@ from sitl.links.mavlink.services.actuators import ActuatorTestService
 from sitl.links.mavlink.services.base import CommandArgs, Reply, Service, ServiceFactory
 from sitl.links.mavlink.services.commands import CommandService
 from sitl.links.mavlink.services.follow_target import FollowTargetService
+from sitl.links.mavlink.services.ftp import FtpService
 from sitl.links.mavlink.services.heartbeat import HeartbeatService
 from sitl.links.mavlink.services.logs import LogService
 from sitl.links.mavlink.services.manual_control import ManualControlService
@@ -42,6 +43,7 @@ SERVICES: tuple[ServiceFactory, ...] = (
     OrbitService,         # MAV_CMD_DO_ORBIT, ORBIT_EXECUTION_STATUS while orbiting
     ManualControlService,  # MANUAL_CONTROL -> port.manual_control (the stick modes)
     FollowTargetService,  # FOLLOW_TARGET -> port.follow_target (Follow Target mode)
+    FtpService,           # FILE_TRANSFER_PROTOCOL over the vehicle's sandboxed file root
 )
 
 __all__ = ["SERVICES", "CommandArgs", "Reply", "Service", "ServiceFactory"]
