@@ -94,8 +94,10 @@ def test_timesync_is_answered_on_sim_time_and_a_tune_is_taken(vehicle, mavlink):
 def test_broadcasts_cross_to_the_other_link_and_targeted_messages_do_not(vehicle, mavlink):
     gcs = mavlink(vehicle.pymavlink_address)
     api = mavlink(f"udpin:127.0.0.1:{vehicle.api_port}", source_system=245)
-    api.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-    gcs.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    # both beat as real clients do (a link forwards broadcasts only once it heard a client:
+    # a single heartbeat each could reach the vehicle in either order)
+    gcs.gcs_heartbeats(period_s=0.2)
+    api.gcs_heartbeats(period_s=0.2)
     gcs.expect("HEARTBEAT", lambda m: m.get_srcSystem() == 245, 3.0, 0)   # heartbeats too
     api.expect("HEARTBEAT", lambda m: m.get_srcSystem() == 255, 3.0, 0)
     g0, a0 = gcs.mark(), api.mark()

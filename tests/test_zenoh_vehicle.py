@@ -20,7 +20,9 @@ def test_state_at_50hz_without_gaps_equals_the_truth_log(tmp_path):
     truth = tmp_path / "truth.csv"
     ep = f"tcp/127.0.0.1:{port}"
     with live_vehicle("--zenoh", ep, "--duration", "12", "--truth-log", str(truth),
-                      "--truth-rate", "50", speed_factor=6.0) as v:
+                      "--truth-rate", "50", speed_factor=3.0) as v:
+        # (3x: the publisher drops rather than block the simulation, and at 6x on a loaded
+        # machine a subscriber missed 51 of 500 states)
         w = Watcher(ep, "default")
         try:
             w.wait(lambda: (w.latest(1) or None) and w.latest(1).t_us >= 11_500_000, 60,
