@@ -7,7 +7,6 @@ paced or in lockstep."""
 from __future__ import annotations
 
 import math
-
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
