@@ -8,7 +8,7 @@ PYTEST_ARGS ?= -n 2 --dist loadgroup
 # user nothing: keep the install quiet; real errors still fail the command.
 PIP_INSTALL := PYTHONWARNINGS=ignore::UserWarning $(BIN)/python -m pip install -q
 
-.PHONY: run test bench clean
+.PHONY: run test bench mutants clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -36,5 +36,14 @@ test: $(VENV)/.installed-test
 bench: $(VENV)/.installed-test
 	$(BIN)/python tests/benchmarks/run_all.py
 
+$(VENV)/.installed-mutants: pyproject.toml $(VENV)/.installed-test
+	$(PIP_INSTALL) -e '.[test,plot,examples,mutants]'
+	touch $@
+
+# mutation testing of the pure-logic modules (not part of make test): one worker, module by
+# module; the table and the surviving mutants on stdout
+mutants: $(VENV)/.installed-mutants
+	$(BIN)/python tests/benchmarks/mutants.py
+
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build *.egg-info .mutants

@@ -1,0 +1,208 @@
+"""Mutation testing of the pure-logic modules with mutmut: do the fast tests notice a bug?
+
+    make mutants                                   # every module, one after the other
+    .venv/bin/python tests/benchmarks/mutants.py mixer geofence    # some of them
+
+Each module is mutated on its own, in a scratch copy of the project under .mutants/<module>/
+(the working tree is never touched), and only its fast tests run (MODULES below: no live
+vehicle, so a mutant takes a fraction of a second).  mutmut runs with one worker process
+(--max-children 1): the machine is shared.
+
+numba: the mutants run with NUMBA_DISABLE_JIT=1, where @njit is the identity, so the kernels
+run as the plain Python they are written in.  mutmut leaves decorated functions alone, so the
+copy of a module under mutation has its @njit lines taken out; with the JIT off that copy is
+the same program.
+
+The table: mutants, killed, survived ("no tests" counted as survived: nothing ran them),
+timeout (counted as detected), kill rate = (killed + timeout) / mutants.  Every surviving
+mutant is listed with its diff, marked with the reason when EQUIVALENT says it cannot be
+killed (docs/testing.md, "Mutation testing").  Exit status 1 when a module is below 80 % or a
+survivor is not explained.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+SCRATCH = ROOT / ".mutants"
+MUTMUT = Path(sys.executable).with_name("mutmut")
+BAR = 0.80
+NJIT_LINE = re.compile(r"^\s*@njit\b.*\n", re.MULTILINE)
+
+
+@dataclass(frozen=True)
+class Module:
+    """One module (or a pair that is one piece of logic) and the fast tests that cover it."""
+
+    sources: tuple[str, ...]
+    tests: tuple[str, ...]
+
+
+MODULES: dict[str, Module] = {
+    "mixer": Module(("sitl/autopilot/mixer.py",),
+                    ("tests/test_control_mixer.py", "tests/test_layouts.py")),
+    "layout": Module(("sitl/physics/layout.py",), ("tests/test_layouts.py",)),
+    "mission protocol": Module(("sitl/links/mavlink/services/missions.py",),
+                               ("tests/test_mission_protocol.py",)),
+    "mission executor": Module(("sitl/autopilot/mission_executor.py", "sitl/autopilot/mission.py"),
+                               ("tests/test_mission_logic.py",)),
+    "parameters": Module(("sitl/autopilot/parameters.py",),
+                         ("tests/test_parameters.py", "tests/test_failsafe_decisions.py")),
+    "input guard": Module(("sitl/engine/limits.py", "sitl/config/untrusted.py"),
+                          ("tests/test_channel_parsing.py", "tests/test_limits.py")),
+    "geofence": Module(("sitl/autopilot/geofence.py",),
+                       ("tests/test_geofence.py",
+                        "tests/test_failsafes.py::test_fence_geometry_inclusion_exclusion_and_bad_items")),
+    "failsafe decisions": Module(("sitl/autopilot/failsafe_decision.py",
+                                  "sitl/autopilot/failsafe_checks.py"),
+                                 ("tests/test_failsafe_decisions.py",
+                                  "tests/test_failsafe_checks.py")),
+    "clock control": Module(("sitl/engine/clock_control.py",),
+                            ("tests/test_clock_control.py", "tests/test_channel_parsing.py")),
+}
+
+# mutants that no test can kill, by mutmut's name, with the reason (docs/testing.md lists them)
+EQUIVALENT: dict[str, str] = {
+}
+
+
+def _config(module: Module) -> str:
+    """The [tool.mutmut] table of one module's run."""
+    def toml_list(items: tuple[str, ...] | list[str]) -> str:
+        return "[" + ", ".join(f'"{x}"' for x in items) + "]"
+
+    args = ["-p", "no:cacheprovider", "-n", "0", "-q", "--hypothesis-seed=0"]
+    return ("\n[tool.mutmut]\n"
+            'source_paths = ["sitl"]\n'
+            f"only_mutate = {toml_list(module.sources)}\n"
+            'also_copy = ["configs", "examples", "gcs_scripts"]\n'
+            f"pytest_add_cli_args = {toml_list(args)}\n"
+            f"pytest_add_cli_args_test_selection = {toml_list(module.tests)}\n"
+            "use_git_change_detection = false\n")
+
+
+def prepare(name: str, module: Module) -> Path:
+    """A fresh scratch copy of the project for one module's run."""
+    work = SCRATCH / name.replace(" ", "_")
+    shutil.rmtree(work, ignore_errors=True)
+    work.mkdir(parents=True)
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", ".hypothesis", ".pytest_cache")
+    for part in ("sitl", "tests", "configs", "examples", "gcs_scripts"):
+        shutil.copytree(ROOT / part, work / part, ignore=ignore)
+    (work / "pyproject.toml").write_text((ROOT / "pyproject.toml").read_text() + _config(module))
+    for src in module.sources:
+        path = work / src
+        path.write_text(NJIT_LINE.sub("", path.read_text()))
+    return work
+
+
+@dataclass
+class Result:
+    name: str
+    status: dict[str, str]          # mutant -> mutmut's status
+    seconds: float
+    log: Path
+
+    def count(self, *states: str) -> int:
+        return sum(1 for s in self.status.values() if s in states)
+
+    @property
+    def survivors(self) -> list[str]:
+        return sorted(m for m, s in self.status.items() if s in ("survived", "no tests"))
+
+    @property
+    def rate(self) -> float:
+        n = len(self.status)
+        return (self.count("killed", "timeout", "segfault", "caught by type check") / n
+                if n else 0.0)
+
+
+def run(name: str, module: Module) -> Result:
+    """mutmut over one module, one worker; its results as mutmut reports them."""
+    work = prepare(name, module)
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1", MAVLINK20="1", PYTHONHASHSEED="0")
+    log = work / "mutmut.log"
+    t0 = time.monotonic()
+    with log.open("w") as out:
+        subprocess.run([str(MUTMUT), "run", "--max-children", "1"], cwd=work, env=env,
+                       stdout=out, stderr=subprocess.STDOUT, check=False)
+    seconds = time.monotonic() - t0
+    if "Failed to run clean test" in log.read_text(errors="replace"):
+        print(f"    the tests fail without any mutant: see {log}", flush=True)
+    listing = subprocess.run([str(MUTMUT), "results", "--all", "true"], cwd=work, env=env,
+                             capture_output=True, text=True, check=False).stdout
+    status = {}
+    for line in listing.splitlines():
+        key, sep, state = line.strip().rpartition(": ")
+        if sep:
+            status[key] = state
+    return Result(name, status, seconds, log)
+
+
+def diff_of(work: Path, mutant: str) -> str:
+    """The changed lines of a mutant (mutmut show), '-'/'+' lines only."""
+    text = subprocess.run([str(MUTMUT), "show", mutant], cwd=work, capture_output=True,
+                          text=True, check=False).stdout
+    lines = [ln for ln in text.splitlines()
+             if ln[:1] in "+-" and not ln.startswith(("+++", "---"))]
+    return "\n".join("        " + ln.strip() for ln in lines)
+
+
+def report(results: list[Result]) -> bool:
+    """Print the table and the survivors; True when every module meets the bar and every
+    survivor is explained."""
+    print()
+    print("| module | mutants | killed | survived | timeout | kill rate | seconds |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
+    ok = True
+    for r in results:
+        n = len(r.status)
+        print(f"| {r.name} | {n} | {r.count('killed', 'caught by type check')} | "
+              f"{r.count('survived', 'no tests')} | {r.count('timeout', 'segfault')} | "
+              f"{100 * r.rate:.1f} % | {r.seconds:.0f} |")
+        ok &= n > 0 and r.rate >= BAR
+    for r in results:
+        if not r.survivors:
+            continue
+        print(f"\nsurvivors of {r.name}:")
+        work = r.log.parent
+        for m in r.survivors:
+            why = EQUIVALENT.get(m)
+            ok &= why is not None
+            tag = f"equivalent: {why}" if why else "NOT EXPLAINED"
+            print(f"    {m} ({r.status[m]}; {tag})")
+            print(diff_of(work, m))
+    return ok
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("modules", nargs="*", help=f"some of: {', '.join(MODULES)}")
+    names = parser.parse_args(argv).modules or list(MODULES)
+    unknown = [n for n in names if n not in MODULES]
+    if unknown:
+        parser.error(f"unknown module(s) {unknown}; choose from {list(MODULES)}")
+    t0 = time.monotonic()
+    results = []
+    for name in names:
+        print(f"mutants: {name} ...", flush=True)
+        results.append(run(name, MODULES[name]))
+        r = results[-1]
+        print(f"    {len(r.status)} mutants, {100 * r.rate:.1f} % killed, {r.seconds:.0f} s "
+              f"(log {r.log.relative_to(ROOT)})", flush=True)
+    ok = report(results)
+    print(f"\ntotal {time.monotonic() - t0:.0f} s")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
