@@ -3,20 +3,23 @@ items (non-finite altitude, coordinates out of range, too many items) keep the o
 a silent ground station is asked again every 250 ms and given up on after 5 s (PX4's
 MAVLINK_MISSION_RETRY_TIMEOUT_DEFAULT and _PROTOCOL_TIMEOUT_DEFAULT, wall time); items out
 of order or repeated are not stored; a repeated last item (its ACK was lost) is acknowledged
-again.  One live vehicle for the module: each test uploads its own plan first.
+again.  One vehicle for the module, `sitl run`'s runtime in the test's own process (real UDP
+sockets, a real pymavlink ground station; the mutation tests see its code run): each test
+uploads its own plan first.
 """
 
 from __future__ import annotations
 
 import math
 import statistics
+import struct
 import time
 
 import pytest
 from pymavlink import mavutil
 
-from conftest import Item, deg_e7, download, quiet, send_item, upload, wire
-from live_vehicle import live_vehicle
+from conftest import Item, deg_e7, download, item_of, quiet, send_item, upload, wire
+from inprocess_vehicle import inprocess_vehicle
 
 M = mavutil.mavlink
 NAN = math.nan
@@ -31,14 +34,14 @@ def _waypoints(n: int, alt_m: float = 10.0) -> list[Item]:
 
 @pytest.fixture(scope="module")
 def vehicle():
-    with live_vehicle(speed_factor=2.0) as v:
-        yield v
+    with inprocess_vehicle(speed_factor=2.0) as (_, address):
+        yield address
 
 
 @pytest.fixture
 def gcs(vehicle, mavlink):
     """A ground station with a three-waypoint mission already on the vehicle."""
-    c = mavlink(vehicle.pymavlink_address)
+    c = mavlink(vehicle)
     quiet(c)
     c.plan = _waypoints(3)
     assert upload(c, c.plan).type == M.MAV_MISSION_ACCEPTED
@@ -103,12 +106,13 @@ def test_a_silent_ground_station_is_asked_again_every_250_ms_then_given_up_on(gc
     requests = [rx for rx in c.rx("MISSION_REQUEST_INT", since=mark) if rx.msg.seq == 1]
     times = [rx.t for rx in requests]
     gaps = [b - a for a, b in zip(times, times[1:])]
-    # asked again only after 250 ms of silence (the vehicle's clock, stamps a little later
-    # than ours: 10 ms of slack), and without fail: the check runs every control period
-    # (2 ms of wall time here); a loaded machine may delay one by a few hundred ms, never by
-    # a whole retry period, and most come on time
-    assert len(gaps) >= 12 and min(gaps) >= RETRY_S - 0.01 and max(gaps) < 2 * RETRY_S + 0.25
-    assert statistics.median(gaps) <= RETRY_S + 0.05, gaps
+    # asked again after 250 ms of silence, and without fail: the check runs every control
+    # period (2 ms of wall time here).  These are arrival times at our end: a loaded machine
+    # may hold one back by up to ~150 ms (the vehicle shares our process), which shortens the
+    # next gap by as much, never by a whole retry period; most come on time
+    assert len(gaps) >= 12 and min(gaps) >= 0.1 and max(gaps) < 2 * RETRY_S + 0.25, gaps
+    assert RETRY_S - 0.01 <= statistics.median(gaps) <= RETRY_S + 0.05, gaps
+    assert sum(gaps) >= len(gaps) * (RETRY_S - 0.01)          # on average never early
     # given up 5 s after the last item arrived: not before (our stamp precedes its receipt),
     # and within a second of it
     assert GIVE_UP_S <= ack.t - sent <= GIVE_UP_S + 1.0, ack.t - sent
@@ -154,3 +158,135 @@ def test_the_last_item_repeated_after_the_ack_is_acknowledged_again(gcs):
     ack = c.expect("MISSION_ACK", since=mark)
     assert ack.type == M.MAV_MISSION_ACCEPTED
     assert [wire(i) for i in download(c)] == [wire(i) for i in items]
+
+
+# ------------------------------------------------------- the rest of the micro-service
+def test_every_request_and_ack_is_addressed_to_the_ground_station_that_asked(gcs):
+    c = gcs
+    items = _waypoints(2, 60.0)
+    mark = c.mark()
+    assert upload(c, items).type == M.MAV_MISSION_ACCEPTED
+    sent = c.messages(("MISSION_REQUEST_INT", "MISSION_ACK"), since=mark)
+    assert [m.get_type() for m in sent] == ["MISSION_REQUEST_INT"] * 2 + ["MISSION_ACK"]
+    assert all((m.target_system, m.target_component, m.mission_type) == (255, 190, 0)
+               for m in sent)
+    c.expect_text("Mission uploaded: 2 items", 3.0, mark)
+
+
+def test_fence_and_rally_items_are_stored_as_sent_without_the_mission_checks(gcs):
+    c = gcs
+    fence = [Item(M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, 50.0, 0.0, 0.0,
+                  0.0, *deg_e7(0.0, 0.0), NAN)]          # NaN altitude: fine for a fence
+    rally = [Item(M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_RALLY_POINT, 0, 0, 0, 0,
+                  *deg_e7(5.0, 5.0), 12.0)]
+    c.expect_text("Mission uploaded: 3 items", 3.0, 0)      # the fixture's plan, said
+    mark = c.mark()
+    ack = upload(c, fence, mission_type=1)
+    assert (ack.type, ack.mission_type) == (M.MAV_MISSION_ACCEPTED, 1)
+    assert upload(c, rally, mission_type=2).type == M.MAV_MISSION_ACCEPTED
+    assert [wire(i) for i in download(c, 1)] == [wire(i) for i in fence]
+    assert [wire(i) for i in download(c, 2)] == [wire(i) for i in rally]
+    assert [wire(i) for i in download(c)] == [wire(i) for i in c.plan]      # untouched
+    assert not [t for t in c.texts(mark) if t.startswith("Mission uploaded")]
+    ack = _send_and_ack(c, lambda: c.mav.mission_clear_all_send(*c.target, 1))
+    assert (ack.type, ack.mission_type) == (M.MAV_MISSION_ACCEPTED, 1)
+    assert download(c, 1) == [] and len(download(c, 2)) == 1
+
+
+def _send_and_ack(c, send):
+    mark = c.mark()
+    send()
+    return c.expect("MISSION_ACK", since=mark)
+
+
+def test_an_unknown_mission_type_a_zero_count_and_a_request_past_the_end(gcs):
+    c = gcs
+    ack = _send_and_ack(c, lambda: c.mav.mission_count_send(*c.target, 2, 3))
+    assert (ack.type, ack.mission_type) == (M.MAV_MISSION_UNSUPPORTED, 3)
+    mark = c.mark()
+    c.mav.mission_request_int_send(*c.target, 3, 0)     # three items: 0..2
+    ack = c.expect("MISSION_ACK", since=mark)
+    assert ack.type == M.MAV_MISSION_INVALID_SEQUENCE
+    c.mav.mission_request_send(*c.target, 2, 0)         # the float request: an INT answer
+    item = c.expect("MISSION_ITEM_INT", since=mark)
+    assert item.seq == 2 and wire(item_of(item)) == wire(c.plan[2])
+    ack = _send_and_ack(c, lambda: c.mav.mission_count_send(*c.target, 0, 0))
+    assert ack.type == M.MAV_MISSION_ACCEPTED and download(c) == []
+    mark = c.mark()
+    c.mav.mission_request_list_send(*c.target, 0)
+    assert c.expect("MISSION_COUNT", since=mark).count == 0
+
+
+def test_float_mission_items_are_stored_in_deg_e7_and_out_of_range_ones_refused(gcs):
+    c = gcs
+    mark = c.mark()
+    c.mav.mission_count_send(*c.target, 2, 0)
+    c.expect("MISSION_REQUEST_INT", lambda m: m.seq == 0, 3.0, mark)
+    c.mav.mission_item_send(*c.target, 0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                            M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 1, 0, NAN, 47.3977421, 8.5455942,
+                            15.0)
+    c.expect("MISSION_REQUEST_INT", lambda m: m.seq == 1, 3.0, mark)
+    c.mav.mission_item_send(*c.target, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                            M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 1, 0, NAN, 47.3977, -8.5455, 20.0)
+    assert c.expect("MISSION_ACK", since=mark).type == M.MAV_MISSION_ACCEPTED
+    back = download(c)
+    f32 = [struct.unpack("<f", struct.pack("<f", v))[0]        # as they travel: float32
+           for v in (47.3977421, 8.5455942, 47.3977, -8.5455)]
+    assert [(i.x, i.y) for i in back] == [(round(f32[0] * 1e7), round(f32[1] * 1e7)),
+                                          (round(f32[2] * 1e7), round(f32[3] * 1e7))]
+    assert [i.z for i in back] == [15.0, 20.0]
+    for lat in (95.0, math.inf, NAN):                 # out of range: INT32_MAX, refused
+        mark = c.mark()
+        c.mav.mission_count_send(*c.target, 1, 0)
+        c.expect("MISSION_REQUEST_INT", lambda m: m.seq == 0, 3.0, mark)
+        c.mav.mission_item_send(*c.target, 0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 1, 0, NAN, lat, 8.5, 20.0)
+        assert c.expect("MISSION_ACK", since=mark).type == M.MAV_MISSION_INVALID_PARAM5_X
+    assert [wire(i) for i in download(c)] == [wire(i) for i in back]
+
+
+def test_items_from_another_peer_or_of_another_type_do_not_join_an_upload(gcs):
+    c = gcs
+    items = _waypoints(2, 70.0)
+    fence = download(c, 1)
+    mark = c.mark()
+    c.mav.mission_count_send(*c.target, 2, 0)
+    c.expect("MISSION_REQUEST_INT", lambda m: m.seq == 0, 3.0, mark)
+    c.mav.srcComponent = 191                             # another program on the same host
+    try:
+        send_item(c, 0, items[0])
+    finally:
+        c.mav.srcComponent = 190
+    send_item(c, 0, items[0], mission_type=1)            # the fence: not the one uploading
+    send_item(c, 0, items[0])
+    c.expect("MISSION_REQUEST_INT", lambda m: m.seq == 1, 3.0, mark)
+    send_item(c, 1, items[1])
+    assert c.expect("MISSION_ACK", since=mark).type == M.MAV_MISSION_ACCEPTED
+    assert [wire(i) for i in download(c)] == [wire(i) for i in items]
+    assert download(c, 1) == fence
+    # after a new upload starts, the old last item is no longer answered
+    mark = c.mark()
+    c.mav.mission_count_send(*c.target, 1, 1)
+    c.expect("MISSION_REQUEST_INT", since=mark)
+    send_item(c, 1, items[1])
+    time.sleep(0.3)
+    assert c.messages("MISSION_ACK", since=mark) == []
+
+
+def test_set_current_and_mission_start_commands(gcs):
+    c = gcs
+    mark = c.mark()
+    c.mav.mission_set_current_send(*c.target, 2)
+    assert c.expect("MISSION_CURRENT", lambda m: m.seq == 2, 3.0, mark).total == 3
+    ack = c.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 1)
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    assert c.expect("MISSION_CURRENT", lambda m: m.seq == 1, 3.0, mark)
+    assert c.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 7).result == M.MAV_RESULT_DENIED
+    c.expect_text("Mission: no item 7", 3.0, mark)
+    assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+    mark = c.mark()
+    assert c.command(M.MAV_CMD_MISSION_START, 2).result == M.MAV_RESULT_ACCEPTED
+    cur = c.expect("MISSION_CURRENT", lambda m: m.mission_state == M.MISSION_STATE_ACTIVE,
+                   3.0, mark)
+    assert cur.seq == 2
+    assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196.0).result == M.MAV_RESULT_ACCEPTED
