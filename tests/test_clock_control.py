@@ -1,11 +1,15 @@
-"""ClockControl's lockstep targets are absolute: requests from other threads never overshoot."""
+"""ClockControl: lockstep targets are absolute (requests from other threads never overshoot);
+its one protocol (handle) against a simulation loop driven as `sitl run` drives it."""
 
 from __future__ import annotations
+
+import threading
+import time
 
 import pytest
 
 from sitl.engine.clock import ClockKind
-from sitl.engine.clock_control import ClockControl
+from sitl.engine.clock_control import UNLIMITED, ClockControl
 
 
 def test_run_until_after_pending_steps_does_not_add_them_again():
@@ -27,3 +31,138 @@ def test_requests_that_need_lockstep_are_refused_otherwise():
         assert not reply["ok"] and "lockstep" in reply["error"]
     with pytest.raises(ValueError):
         clock.run_until(1000)
+
+
+# ------------------------------------------------------- the one protocol, with a simulation
+class Loop:
+    """The simulation thread's side of the clock, as `sitl run`'s runtime drives it: ask the
+    allowance, idle when it is 0, take at most CHUNK physics steps (1 ms each), report."""
+
+    CHUNK = 10
+
+    def __init__(self, clock: ClockControl) -> None:
+        self.clock = clock
+        self.steps = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        clock = self.clock
+        clock.start(0, 0)
+        while not self._stop.is_set():
+            n = clock.allowance()
+            if n == 0:
+                clock.idle()
+                continue
+            self.steps += self.CHUNK if n == UNLIMITED else min(self.CHUNK, n)
+            clock.advanced(self.steps * 1000, self.steps)
+
+    def __enter__(self) -> "Loop":
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self.clock.resume()
+        self._thread.join(timeout=5.0)
+
+
+def _ok(clock: ClockControl, request: dict) -> dict:
+    reply = clock.handle(request, timeout_s=10.0)
+    assert reply["ok"], reply
+    return reply
+
+
+def test_lockstep_steps_and_runs_until_exactly_and_the_status_says_where_it_stands():
+    clock = ClockControl(ClockKind.LOCKSTEP, physics_dt_us=1000)
+    with Loop(clock) as loop:
+        time.sleep(0.05)
+        assert loop.steps == 0                                  # lockstep: nothing unasked
+        reply = _ok(clock, {"op": "step", "n": 10})
+        assert (reply["t_us"], reply["physics_steps"]) == (10_000, 10)
+        assert reply["mode"] == "lockstep" and reply["paused"] is False
+        reply = _ok(clock, {"op": "run_until", "t_s": 0.0255})  # 15.5 steps: up to 26
+        assert (reply["t_us"], reply["physics_steps"]) == (26_000, 26)
+        reply = _ok(clock, {"op": "run_until", "t_us": 20_000})  # already past: no step
+        assert reply["physics_steps"] == 26
+        assert _ok(clock, {"op": "step", "n": 0})["physics_steps"] == 26
+        time.sleep(0.05)
+        assert loop.steps == 26 and clock.reached(26) and not clock.reached(27)
+        assert clock.allow_steps(30) == 30 and clock.wait_steps(30, 5.0)
+        assert clock.allow_steps(5) == 30                       # absolute: never back
+        assert not clock.wait_steps(31, 0.05)                   # not allowed: times out
+        reply = clock.handle({"op": "step", "n": 1}, timeout_s=10.0)
+        assert reply["ok"] and reply["physics_steps"] == 31
+
+
+def test_pause_stops_sim_time_until_resume_and_refuses_steps_meanwhile():
+    clock = ClockControl(ClockKind.FREE_RUN, physics_dt_us=1000)
+    with Loop(clock) as loop:
+        clock.wait_steps(100, 5.0)
+        reply = _ok(clock, {"op": "pause"})
+        assert reply["paused"] is True and clock.allowance() == 0
+        stood = reply["physics_steps"]
+        assert stood == loop.steps                              # parked: the chunk was done
+        time.sleep(0.1)
+        assert loop.steps == stood and _ok(clock, {"op": "status"})["t_us"] == stood * 1000
+        assert _ok(clock, {"op": "pause"})["paused"] is True    # twice: still paused
+        clock.set_mode(ClockKind.LOCKSTEP)
+        refused = clock.handle({"op": "step", "n": 5})
+        assert not refused["ok"] and refused["error"] == "the clock is paused; resume it first"
+        assert clock.allow_steps(stood + 5) == stood + 5        # a world's clock may
+        assert clock.handle({"op": "resume"})["paused"] is False
+        assert clock.wait_steps(stood + 5, 5.0)
+        _ok(clock, {"op": "resume"})                            # twice: harmless
+        time.sleep(0.05)
+        assert loop.steps == stood + 5                          # and no further: lockstep
+        _ok(clock, {"op": "mode", "mode": "free-run"})
+        assert clock.allowance() == UNLIMITED
+        assert clock.wait_steps(stood + 200, 5.0)
+
+
+def test_real_time_is_paced_at_the_speed_factor_and_the_achieved_factor_is_per_mode():
+    # (speed factors a loaded machine keeps up with: the pacer can only slow the loop down,
+    # never speed it up, so the upper bounds are tight and the lower ones are generous)
+    clock = ClockControl(ClockKind.REAL_TIME, speed_factor=4.0, physics_dt_us=1000)
+    with Loop(clock):
+        time.sleep(0.5)
+        status = _ok(clock, {"op": "status"})
+        assert 0.45 <= status["run_wall_s"] <= 1.0
+        assert 2.0 <= status["achieved_speed_factor"] <= 4.1, status
+        assert status["speed_factor"] == 4.0 and status["mode"] == "real-time"
+        reply = _ok(clock, {"op": "mode", "mode": "real-time", "speed_factor": 1.5})
+        assert reply["speed_factor"] == 1.5 and reply["run_wall_s"] < 0.1   # counted anew
+        time.sleep(0.4)
+        status = _ok(clock, {"op": "status"})
+        assert 0.75 <= status["achieved_speed_factor"] <= 1.55, status
+        _ok(clock, {"op": "pause"})
+        wall = _ok(clock, {"op": "status"})["run_wall_s"]
+        time.sleep(0.2)
+        paused = _ok(clock, {"op": "status"})
+        assert paused["run_wall_s"] == wall                     # paused time is not run time
+        _ok(clock, {"op": "resume"})
+        time.sleep(0.2)
+        assert _ok(clock, {"op": "status"})["run_wall_s"] > wall + 0.1
+
+
+def test_mode_changes_and_their_refusals():
+    clock = ClockControl(ClockKind.FREE_RUN, physics_dt_us=1000)
+    assert clock.status()["achieved_speed_factor"] == 0.0       # nothing run yet
+    with Loop(clock) as loop:
+        clock.wait_steps(50, 5.0)
+        _ok(clock, {"op": "mode", "mode": "lockstep"})
+        time.sleep(0.05)
+        held = loop.steps
+        assert clock.allowance() == 0                           # lockstep from where it is
+        time.sleep(0.05)
+        assert loop.steps == held
+        assert _ok(clock, {"op": "step", "n": 3})["physics_steps"] == held + 3
+        with pytest.raises(ValueError, match="speed factor must be > 0"):
+            clock.set_mode(ClockKind.REAL_TIME, 0.0)
+        assert clock.status()["mode"] == "lockstep"             # refused: nothing changed
+        with pytest.raises(ValueError, match="step count must be >= 0"):
+            clock.step(-1)
+        reply = clock.handle({"op": "step", "n": -1})
+        assert not reply["ok"] and "n" in reply["error"]
+        reply = clock.handle({"op": "step", "n": 10**6}, timeout_s=0.0)
+        assert not reply["ok"] and "did not reach step" in reply["error"]

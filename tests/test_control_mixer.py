@@ -107,3 +107,87 @@ def test_infeasible_roll_pitch_keeps_the_direction_and_reports_saturation():
     m, out, wrench, sat_rp, _ = _run("seed_x", 13.72, 8.0, 0.0, 0.0)
     assert sat_rp
     assert wrench[1] > 1.0 and abs(wrench[2]) < 1e-9   # still rolling the demanded way
+
+
+def _shift_range(m, s, lo, hi) -> tuple[float, float]:
+    """Thrust changes k (N) that keep every rotor of squared speeds s + k mix[:, 0] inside."""
+    b0 = m.mix[:, 0]
+    return float(np.max((lo - s) / b0)), float(np.min((hi - s) / b0))
+
+
+def _limits(m) -> tuple[float, float]:
+    return m.idle_speed_radps ** 2, m.max_speed_radps ** 2
+
+
+@st.composite
+def thrust_out_of_reach(draw):
+    """(vehicle, thrust, tau_x, tau_y, tau_z, the nearest thrust that fits): roll/pitch fit at
+    some thrust, the thrust demanded is 0.01..10 N beyond that range, yaw is none or some."""
+    name, s0 = draw(feasible())
+    m = MODELS[name]
+    thrust, tx, ty, _ = m.alloc @ s0
+    k_lo, k_hi = _shift_range(m, m.mix @ np.array([thrust, tx, ty, 0.0]), *_limits(m))
+    excess = draw(st.floats(0.01, 10.0))
+    nearest = thrust + (k_hi if draw(st.booleans()) else k_lo)
+    demand = nearest + excess if nearest == thrust + k_hi else nearest - excess
+    tz = draw(st.sampled_from((0.0, 0.0, 0.05, -0.05, 0.3)))
+    return name, demand, tx, ty, tz, nearest
+
+
+@settings(max_examples=300, deadline=None)
+@given(thrust_out_of_reach())
+def test_thrust_out_of_reach_moves_only_as_far_as_roll_pitch_allow(case):
+    name, thrust, tx, ty, tz, nearest = case
+    m, out, wrench, sat_rp, sat_yaw = _run(name, thrust, tx, ty, tz)
+    scale = 1.0 + abs(thrust)
+    np.testing.assert_allclose(wrench[1:3], [tx, ty], rtol=1e-7, atol=1e-7 * scale)
+    if tz == 0.0:
+        assert sat_rp is True
+        np.testing.assert_allclose(wrench[0], nearest, rtol=1e-7, atol=1e-7 * scale)
+    else:   # yaw may make room for some of the thrust: never beyond the demand, nor short
+        assert abs(wrench[0] - thrust) <= abs(nearest - thrust) + 1e-7 * scale
+        assert (wrench[0] - nearest) * (thrust - nearest) >= -1e-7 * scale
+    # a rotor is at its limit now: what yaw still fits, of the same sign, no more (none asked:
+    # none made; sat_yaw then only says whether a rotor sits a rounding error past a limit)
+    assert wrench[3] * tz >= -1e-9 and abs(wrench[3]) <= abs(tz) + 1e-6 * scale
+    if tz != 0.0:
+        assert sat_yaw is bool(abs(wrench[3]) < abs(tz) - 1e-9)
+
+
+def _fits(m, s, rp, lam: float) -> bool:
+    k_lo, k_hi = _shift_range(m, s + lam * rp, *_limits(m))
+    return k_lo <= k_hi
+
+
+@st.composite
+def roll_pitch_out_of_reach(draw):
+    """(vehicle, thrust, tau_x, tau_y, tau_z, the largest fraction of roll/pitch that fits at
+    any thrust): roll/pitch 1.2..6 x a feasible one, too much for every thrust."""
+    name, s0 = draw(feasible())
+    m = MODELS[name]
+    thrust, tx, ty, _ = m.alloc @ s0
+    grow = draw(st.floats(1.2, 6.0))
+    tx, ty = tx * grow, ty * grow
+    s = m.mix @ np.array([thrust, 0.0, 0.0, 0.0])
+    rp = m.mix @ np.array([0.0, tx, ty, 0.0])
+    assume(_fits(m, s, rp, 0.0) and not _fits(m, s, rp, 1.0))
+    a, b = 0.0, 1.0                      # the boundary, to 1e-12 (the mixer stops at 1e-9)
+    while b - a > 1e-12:
+        a, b = ((a + b) / 2, b) if _fits(m, s, rp, (a + b) / 2) else (a, (a + b) / 2)
+    tz = draw(st.sampled_from((0.0, 0.2, -0.2)))
+    return name, thrust, tx, ty, tz, a
+
+
+@settings(max_examples=300, deadline=None)
+@given(roll_pitch_out_of_reach())
+def test_roll_pitch_out_of_reach_keep_their_direction_at_the_largest_fraction_that_fits(case):
+    name, thrust, tx, ty, tz, lam = case
+    m, out, wrench, sat_rp, sat_yaw = _run(name, thrust, tx, ty, tz)
+    assert sat_rp is True
+    size = np.hypot(tx, ty)
+    np.testing.assert_allclose(wrench[1:3], [lam * tx, lam * ty], rtol=0, atol=1e-6 * size)
+    # at that fraction only one thrust fits, and yaw has no room left at all
+    s = out ** 2
+    lo, hi = _limits(m)
+    assert np.all(s >= lo * (1 - 1e-9)) and np.all(s <= hi * (1 + 1e-9))
+    assert abs(wrench[3]) < 1e-6 * (1.0 + abs(tz)) and (sat_yaw is True or tz == 0.0)

@@ -135,3 +135,8 @@ def test_hexacopter_allocation_round_trips():
     yaw = b @ np.array([0.0, 0.0, 0.0, 0.1])
     np.testing.assert_allclose(yaw, [0.1 / (6 * CM) * s for s in spins], rtol=1e-12)
     np.testing.assert_array_equal(gyro_coefficients(rotors), [-1, 1, -1, 1, -1, 1])
+
+
+def test_an_unknown_preset_is_refused_by_name():
+    with pytest.raises(ValueError, match="^unknown layout preset 'hexa-y'$"):
+        preset_rotors("hexa-y", D)   # type: ignore[arg-type]  (a value no enum member has)

@@ -51,3 +51,35 @@ def test_overrides_from_a_scenario():
     assert Parameters({"MIS_TAKEOFF_ALT": 7.0})["MIS_TAKEOFF_ALT"] == 7.0
     with pytest.raises(ParamError):
         Parameters({"MIS_TAKEOFF_ALT": -3.0})
+
+
+def test_refusals_say_which_parameter_and_why():
+    p = Parameters()
+    for name, bad, words in (
+            ("MPC_XY_CRUISE", math.inf, "MPC_XY_CRUISE: value must be finite (got inf)"),
+            ("MAV_SYS_ID", 1.5, "MAV_SYS_ID: must be an integer (got 1.5)"),
+            ("MPC_XY_CRUISE", 500.0, "MPC_XY_CRUISE: 500.0 is outside [0, 20] m/s"),
+            ("NO_SUCH_PARAM", 1.0, "unknown parameter 'NO_SUCH_PARAM'")):
+        with pytest.raises(ParamError) as err:
+            p.set(name, bad)
+        assert str(err.value) == words
+    with pytest.raises(ParamError, match="unknown parameter 'NOPE'"):
+        p.get("NOPE")
+    assert p.get("MIS_TAKEOFF_ALT") == 2.5
+
+
+def test_version_counts_accepted_sets_and_reset_restores_defaults_but_the_kept():
+    p = Parameters()
+    assert p.version == 0 and list(p) == list(definitions()) and len(p) == len(definitions())
+    p.set("MPC_XY_CRUISE", 8.0)
+    p.set("MAV_SYS_ID", 3)
+    with pytest.raises(ParamError):
+        p.set("MAV_SYS_ID", 0.5)
+    assert p.version == 2 and p["MAV_SYS_ID"] == 3 and isinstance(p["MAV_SYS_ID"], int)
+    heard = []
+    p.subscribe(lambda n, v: heard.append((n, v)))
+    p.reset(keep=("MAV_SYS_ID",))
+    assert heard == [("MPC_XY_CRUISE", definitions()["MPC_XY_CRUISE"].default)]   # only it
+    assert p["MAV_SYS_ID"] == 3 and p.version == 3
+    p.reset()
+    assert p["MAV_SYS_ID"] == definitions()["MAV_SYS_ID"].default and p.version == 4
