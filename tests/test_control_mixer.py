@@ -66,7 +66,7 @@ def test_feasible_demand_is_reproduced_exactly(case):
     np.testing.assert_allclose(wrench, want, rtol=1e-9, atol=1e-9)
     # a quad's allocation is invertible: the only way to make that wrench is those speeds
     np.testing.assert_allclose(out ** 2, s, rtol=1e-9, atol=1e-6)
-    assert not sat_rp and not sat_yaw
+    assert sat_rp is False and not sat_yaw
 
 
 @st.composite
@@ -151,7 +151,7 @@ def test_thrust_out_of_reach_moves_only_as_far_as_roll_pitch_allow(case):
     # none made; sat_yaw then only says whether a rotor sits a rounding error past a limit)
     assert wrench[3] * tz >= -1e-9 and abs(wrench[3]) <= abs(tz) + 1e-6 * scale
     if tz != 0.0:
-        assert sat_yaw is bool(abs(wrench[3]) < abs(tz) - 1e-9)
+        assert bool(sat_yaw) == bool(abs(wrench[3]) < abs(tz) - 1e-9)
 
 
 def _fits(m, s, rp, lam: float) -> bool:
@@ -190,4 +190,4 @@ def test_roll_pitch_out_of_reach_keep_their_direction_at_the_largest_fraction_th
     s = out ** 2
     lo, hi = _limits(m)
     assert np.all(s >= lo * (1 - 1e-9)) and np.all(s <= hi * (1 + 1e-9))
-    assert abs(wrench[3]) < 1e-6 * (1.0 + abs(tz)) and (sat_yaw is True or tz == 0.0)
+    assert abs(wrench[3]) < 1e-6 * (1.0 + abs(tz)) and (sat_yaw or tz == 0.0)
