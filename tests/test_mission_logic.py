@@ -20,7 +20,7 @@ from sitl.autopilot import commands as cmd
 from sitl.autopilot import mission as ms
 from sitl.autopilot.mission import MissionItem, MissionState
 from sitl.autopilot.modes import FlightMode, Notice
-from sitl.autopilot.notices import MissionReached
+from sitl.autopilot.notices import MissionChanged, MissionReached
 
 NAN = math.nan
 REL = ms.FRAME_GLOBAL_RELATIVE_ALT_INT
@@ -221,17 +221,26 @@ def test_set_current_pause_and_restart_after_complete():
     f = Flight(items)
     res = f.v.command(cmd.SetMissionCurrent(3))
     assert not res.accepted and "Mission: no item 3" in res.reason
+    assert f.v.command(cmd.SetMissionCurrent(0)).accepted and f.snap.mission_seq == 0
+    f.run(0.1)
+    f.events.clear()
     assert f.v.command(cmd.SetMissionCurrent(2)).accepted and f.snap.mission_seq == 2
+    f.run(0.1)
+    assert [e for _, e in f.events if isinstance(e, MissionChanged)]   # MISSION_CURRENT due
     f.start(first=1)                                            # MISSION_START from item 1
     assert f.snap.mission_seq == 1 and f.snap.mission_state == MissionState.ACTIVE
     f.until(lambda: f.reached() == [1], 20.0, "item 1 reached")
+    f.run(0.1)
+    f.events.clear()
     assert f.v.command(cmd.Hold()).accepted
     assert f.snap.mission_state == MissionState.PAUSED and f.snap.mission_seq == 2
+    f.run(0.1)
+    assert [e for _, e in f.events if isinstance(e, MissionChanged)]   # MISSION_CURRENT due
     f.run(1.0)
-    assert f.reached() == [1]                                   # paused: nothing moves on
+    assert f.reached() == []                                    # paused: nothing moves on
     assert f.v.command(cmd.StartMission()).accepted
     f.until(f.complete, 20.0, "the mission finished")
-    assert f.reached() == [1, 2]
+    assert f.reached() == [2]
     assert f.v.command(cmd.SetMissionCurrent(1)).accepted       # after the end: not started
     assert f.snap.mission_state == MissionState.NOT_STARTED and f.snap.mission_seq == 1
     f.v.port.set_plan(0, items)
@@ -239,7 +248,7 @@ def test_set_current_pause_and_restart_after_complete():
     assert f.snap.mission_seq == 0
     assert f.v.command(cmd.StartMission()).accepted
     f.until(f.complete, 20.0, "flown again")
-    assert f.reached() == [1, 2, 0, 1, 2]
+    assert f.reached() == [2, 0, 1, 2]
 
 
 def test_a_new_plan_starts_at_its_current_item_and_an_empty_one_holds():
@@ -270,6 +279,10 @@ def test_unknown_commands_are_stepped_over_and_a_finished_mission_on_the_ground_
     (_item(0, ms.NAV_WAYPOINT, ne=(1.0, 1.0), frame=ms.FRAME_MISSION), "UNSUPPORTED_FRAME"),
     (_item(0, ms.NAV_LAND, frame=ms.FRAME_MISSION), None),      # no position: any frame
     (_item(0, ms.NAV_LAND, ne=(1.0, 1.0), frame=ms.FRAME_MISSION), "UNSUPPORTED_FRAME"),
+    (MissionItem(0, ms.FRAME_MISSION, ms.NAV_LAND, 0, 1, 0, 0, 0, 0, 1, 0, 0.0),
+     "UNSUPPORTED_FRAME"),                                      # a latitude alone: a position
+    (MissionItem(0, REL, ms.NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, -900_000_000, -1_800_000_000, 5.0),
+     None),                                                     # the south pole, the date line
     (_item(0, ms.DO_SET_HOME, ne=(1.0, 1.0), frame=1), "UNSUPPORTED_FRAME"),
     (_item(0, ms.NAV_WAYPOINT, ne=(1.0, 1.0), z=NAN), "INVALID_PARAM7"),
     (_item(0, ms.NAV_TAKEOFF, z=NAN), None),                    # takeoff: NaN is "default"

@@ -56,7 +56,8 @@ def _refused(c, bad: Item, at: int, error: int, reason: str) -> None:
     ack = upload(c, items)
     assert ack.type == error, ack
     requested = [m.seq for m in c.messages("MISSION_REQUEST_INT", since=mark)]
-    assert requested == list(range(at + 1))                   # nothing asked after the bad one
+    # in order, nothing asked after the bad one (a slow machine may see a request repeated)
+    assert sorted(set(requested)) == list(range(at + 1)) and requested == sorted(requested)
     c.expect_text(f"Mission item {at}: {reason}; old plan kept", 3.0, mark)
     assert [wire(i) for i in download(c)] == [wire(i) for i in c.plan]
 

@@ -60,8 +60,8 @@ MODULES: dict[str, Module] = {
     "input guard": Module(("sitl/engine/limits.py", "sitl/config/untrusted.py"),
                           ("tests/test_channel_parsing.py", "tests/test_limits.py")),
     "geofence": Module(("sitl/autopilot/geofence.py",),
-                       ("tests/test_geofence.py",
-                        "tests/test_failsafes.py::test_fence_geometry_inclusion_exclusion_and_bad_items")),
+                       ("tests/test_geofence.py", "tests/test_failsafes.py::"
+                        "test_fence_geometry_inclusion_exclusion_and_bad_items")),
     "failsafe decisions": Module(("sitl/autopilot/failsafe_decision.py",
                                   "sitl/autopilot/failsafe_checks.py"),
                                  ("tests/test_failsafe_decisions.py",
@@ -72,6 +72,58 @@ MODULES: dict[str, Module] = {
 
 # mutants that no test can kill, by mutmut's name, with the reason (docs/testing.md lists them)
 EQUIVALENT: dict[str, str] = {
+    "sitl.autopilot.mixer.x__thrust_shift__mutmut_3":
+        "-1e300 written -1e+300: the same number",
+    "sitl.autopilot.mixer.x__thrust_shift__mutmut_5":
+        "1e300 written 1e+300: the same number",
+    "sitl.autopilot.mixer.x__thrust_shift__mutmut_7":
+        "b0 > 1e-12 or >= 1e-12: b0 is never 1e-12 (22624 (rad/s)^2/N here)",
+    "sitl.autopilot.mixer.x__thrust_shift__mutmut_8":
+        "b0 > 1 + 1e-12: every rotor's b0 is far above 1 (rad/s)^2/N",
+    "sitl.autopilot.mixer.x__thrust_shift__mutmut_23":
+        "the branch of a rotor that gives no thrust: no layout has one",
+    "sitl.autopilot.mixer.x__thrust_shift__mutmut_24":
+        "the branch of a rotor that gives no thrust: no layout has one",
+    "sitl.autopilot.mixer.x__thrust_shift__mutmut_25":
+        "the branch of a rotor that gives no thrust: no layout has one",
+    "sitl.autopilot.mixer.x__thrust_shift__mutmut_26":
+        "the branch of a rotor that gives no thrust: no layout has one",
+    "sitl.autopilot.mixer.x__thrust_shift__mutmut_27":
+        "the branch of a rotor that gives no thrust: no layout has one",
+    "sitl.autopilot.mixer.x__yaw_fraction__mutmut_7":
+        "sy > 1 instead of > 0: differs for a yaw below 1.4e-6 N m, by < 1 (rad/s)^2",
+    "sitl.autopilot.mixer.x__yaw_fraction__mutmut_39":
+        "no yaw asked: differs only for a rotor exactly on idle, same speeds",
+    "sitl.autopilot.mixer.x__yaw_fraction__mutmut_40":
+        "no yaw asked: differs only for a rotor exactly on max, same speeds",
+    "sitl.autopilot.mixer.x__yaw_fraction__mutmut_42":
+        "-2 for -1: callers only test < 0 or take max(0, .)",
+    "sitl.autopilot.mixer.x__yaw_fraction__mutmut_45":
+        "a_lo < a_hi for <=: differs only when they are exactly equal",
+    "sitl.autopilot.mixer.x__yaw_fraction__mutmut_47":
+        "-2 for -1: callers only test < 0 or take max(0, .)",
+    "sitl.autopilot.mixer.x_mix__mutmut_45":
+        "alpha <= 0: alpha exactly 0 leads back to the same speeds (sat_rp aside)",
+    "sitl.autopilot.mixer.x_mix__mutmut_60":
+        "lam's first value is never read (a dead store)",
+    "sitl.autopilot.mixer.x_mix__mutmut_61":
+        "lam's first value is never read (a dead store)",
+    "sitl.autopilot.mixer.x_mix__mutmut_62":
+        "k_lo >= k_hi: differs only for exactly one feasible thrust",
+    "sitl.autopilot.mixer.x_mix__mutmut_65":
+        "bisection on [0, 2]: the root is below 1, found to 2^-29 instead of 2^-30",
+    "sitl.autopilot.mixer.x_mix__mutmut_67":
+        "31 bisection steps instead of 30: the same root, a bit finer",
+    "sitl.autopilot.mixer.x_mix__mutmut_74":
+        "s - mid rp: a permutation of s + mid rp on symmetric quads, same fit",
+    "sitl.autopilot.mixer.x_mix__mutmut_87":
+        "k_lo < k_hi: differs only for exactly one feasible thrust",
+    "sitl.autopilot.mixer.x_mix__mutmut_106":
+        "the fallback after bisection: the bisection's end is feasible",
+    "sitl.autopilot.mixer.x_mix__mutmut_107":
+        "the fallback after bisection: unreachable",
+    "sitl.autopilot.mixer.x_mix__mutmut_108":
+        "the fallback after bisection: unreachable",
 }
 
 
