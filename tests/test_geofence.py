@@ -122,3 +122,34 @@ def test_vertices_and_centres_out_of_range_leave_their_area_out():
     assert gf.build_fence([bad_lon], HOME).problems == ("circle at item 0 ignored (radius 5.0)",)
     edge = _item(0, gf.FENCE_CIRCLE_INCLUSION, 0.0, 0.0, 5.0, xy=(-900_000_000, 1_800_000_000))
     assert len(gf.build_fence([edge], HOME).areas) == 1      # the poles and the date line: ok
+
+
+def test_triangles_small_circles_and_a_lone_vertex_followed_by_an_area():
+    tri = gf.build_fence(_polygon(0, INC, [(0.0, 0.0), (10.0, 0.0), (0.0, 10.0)]), HOME)
+    assert len(tri.areas) == 1 and tri.problems == () and tri.contains(2.0, 2.0)
+    small = gf.build_fence([_item(0, gf.FENCE_CIRCLE_EXCLUSION, 0.0, 0.0, 0.5)], HOME)
+    assert len(small.areas) == 1 and small.areas[0].radius_m == 0.5
+    lone = _polygon(0, EXC, SQUARE[:1]) + [_item(1, gf.FENCE_CIRCLE_INCLUSION, 0.0, 0.0, 9.0)]
+    fence = gf.build_fence(lone, HOME)
+    assert fence.problems == ("polygon at item 0 (1 vertices) ignored",)
+    assert len(fence.areas) == 1 and isinstance(fence.areas[0], gf.Circle)
+
+
+@pytest.mark.parametrize("xy,kept", [
+    ((-900_000_000, 0), True), ((900_000_000, 0), True),
+    ((0, -1_800_000_000), True), ((0, 1_800_000_000), True),
+    ((-905_000_000, 0), False), ((0, 1_805_000_000), False),
+])
+def test_circle_centres_up_to_the_poles_and_the_date_line(xy, kept):
+    fence = gf.build_fence([_item(0, gf.FENCE_CIRCLE_INCLUSION, 0.0, 0.0, 5.0, xy=xy)], HOME)
+    assert (len(fence.areas) == 1) is kept and (fence.problems == ()) is kept
+
+
+def test_a_point_level_with_a_vertex_is_counted_once():
+    # a diamond: the test ray from a point level (same east) with a vertex passes through it
+    diamond = gf.Polygon(((0.0, 5.0), (5.0, 10.0), (10.0, 5.0), (5.0, 0.0)), True)
+    for n, inside in ((5.0, True), (1.0, True), (9.0, True), (-1.0, False), (11.0, False)):
+        assert diamond.contains(n, 5.0) is inside, n
+    kite = gf.Polygon(((0.0, 0.0), (4.0, 5.0), (10.0, 0.0), (4.0, -5.0)), True)
+    for n, inside in ((2.0, True), (4.0, True), (-1.0, False), (12.0, False)):
+        assert kite.contains(n, 0.0) is inside, n
