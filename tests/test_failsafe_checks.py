@@ -235,3 +235,43 @@ def test_the_uploaded_fence_and_rearming_after_a_second_back_inside():
     g.decide(_inputs(3.0, pos=(25.0, 0.0, -5.0)))
     g.set_fence(Fence())                                         # a new fence: not breached
     assert not g.breached and g.decide(_inputs(3.1, pos=(25.0, 0.0, -5.0))) is None
+
+
+def test_the_edges_the_other_tests_leave_open():
+    assert FailsafeParams.of(Parameters({"FD_CRASH_VZ": 0.5})).crash_vd_mps == 0.5
+    c = CrashCheck()                                   # two fast samples 0.25 s apart: one window
+    c.impact(1.0, 5.0, 3.0, True, 3.0)
+    c.impact(1.25, 3.5, 2.0, True, 3.0)
+    assert "impact at 5.0 m/s" in _said(c.impact(1.3, 0.0, 0.1, True, 3.0))[0][1]
+    limit = math.radians(60)
+    at = CrashCheck()                                  # exactly at the limit, for long: fine
+    assert at.attitude(_inputs(0.0, roll=limit, pitch=limit)) is None
+    assert at.attitude(_inputs(0.5, roll=limit, pitch=limit)) is None
+    first = CrashCheck()                               # pitch first, on a fresh check
+    assert first.attitude(_inputs(0.0, pitch=1.2)) is None
+    d = first.attitude(_inputs(0.3, pitch=1.2, height_m=1.0))      # 1 m: in the air
+    assert _said(d) == [(Severity.CRITICAL, "Critical failure detected: attitude")]
+    g = GcsLinkCheck()
+    g.heartbeat(0.0, None)
+    d = g.decide(_inputs(11.0), airborne=True)         # NAV_DLL_ACT 0: told, no action
+    assert d.action is Action.NONE and _said(d)
+    b = BatteryCheck()
+    d = b.decide(_inputs(remaining=0.5, BAT_LOW_THR=0.5), airborne=False)
+    assert _said(d) == [(Severity.WARNING, "Low battery level! Return advised (50%)")]
+    b = BatteryCheck()
+    d = b.decide(_inputs(remaining=0.403, BAT_LOW_THR=0.5), airborne=False)
+    assert _said(d)[0][1].endswith("(40%)")            # 40.3 % said as 40 %
+    pc = PositionCheck()
+    pc.decide(_inputs(0.0, fix=0), airborne=True, needs_position=True)
+    pc.decide(_inputs(1.0, fix=0), airborne=True, needs_position=True)
+    d = pc.decide(_inputs(1.1, fix=0), airborne=True, needs_position=True)
+    assert _said(d) == [] and d.action is Action.DESCEND   # still descending, said once
+    near = GeofenceCheck()
+    d = near.decide(_inputs(pos=(0.6, 0.0, -5.0), GF_MAX_HOR_DIST=0.5, GF_MAX_VER_DIST=0.0))
+    assert _said(d) == [(Severity.CRITICAL, "Geofence breached: 1 m from home (max 0.5)")]
+    low = GeofenceCheck()
+    d = low.decide(_inputs(pos=(0.0, 0.0, -0.6), GF_MAX_HOR_DIST=0.0, GF_MAX_VER_DIST=0.5))
+    assert _said(d) == [(Severity.CRITICAL, "Geofence breached: 1 m above home (max 0.5)")]
+    level = GeofenceCheck()                            # exactly at the height limit: inside
+    assert level.decide(_inputs(pos=(0.0, 0.0, -20.0), GF_MAX_HOR_DIST=0.0,
+                                GF_MAX_VER_DIST=20.0)) is None

@@ -20,9 +20,9 @@ from sitl.engine.limits import (
 from sitl.physics.rotation import euler_to_quat
 
 PARAMS = {"MPC_XY_VEL_MAX": 12.0, "MPC_Z_VEL_MAX_UP": 3.0, "MPC_Z_VEL_MAX_DN": 1.5,
-          "MPC_TILTMAX_AIR": 45.0, "MPC_ACC_UP_MAX": 4.0, "MPC_ACC_DOWN_MAX": 3.0,
+          "MPC_TILTMAX_AIR": 35.0, "MPC_ACC_UP_MAX": 4.0, "MPC_ACC_DOWN_MAX": 3.0,
           "MC_ROLLRATE_MAX": 220.0, "MC_PITCHRATE_MAX": 200.0, "MC_YAWRATE_MAX": 200.0}
-ACC_XY = GRAVITY_MPS2 * math.tan(math.radians(45.0))
+ACC_XY = GRAVITY_MPS2 * math.tan(math.radians(35.0))   # (tan 45 deg = 1: no test of it)
 
 
 def _clamped(kind: SetpointKind, **fields) -> tuple[np.ndarray, list[str]]:
@@ -50,7 +50,7 @@ def test_position_problem_names_what_cannot_be_flown(ned, problem):
 
 
 def test_values_within_the_limits_are_left_exactly_as_they_are():
-    fields = dict(pos=(MAX_HORIZONTAL_M, -5.0, -MAX_ALTITUDE_M), vel=(12.0, 0.0, 1.5),
+    fields = dict(pos=(5.0, -MAX_HORIZONTAL_M, -MAX_ALTITUDE_M), vel=(12.0, 0.0, 1.5),
                   acc=(0.0, -ACC_XY, -4.0), yaw=1.0, yaw_rate=math.radians(200.0))
     row, clamped = _clamped(SetpointKind.TRAJECTORY, **fields)
     assert clamped == []
@@ -112,25 +112,31 @@ def test_attitude_tilt_is_limited_and_the_heading_kept(roll_deg, pitch_deg, yaw_
     row, clamped = _clamped(SetpointKind.ATTITUDE, q=q, thrust=0.5)
     out = row[SP_Q]
     assert clamped == ["tilt (MPC_TILTMAX_AIR)"]
-    assert _tilt_deg(out) == pytest.approx(45.0, abs=1e-6)
+    assert _tilt_deg(out) == pytest.approx(35.0, abs=1e-6)
     assert abs(np.linalg.norm(out) - 1.0) < 1e-9
     # the nose points the same way, tipped back toward level about the same horizontal axis
     assert _heading_deg(out) == pytest.approx(_heading_deg(q), abs=1e-6)
     assert np.allclose(_tilt_axis(out), _tilt_axis(q), atol=1e-6)
 
 
-def test_attitude_within_the_limit_is_kept_and_upside_down_becomes_a_level_45_deg_tilt():
-    for euler_deg in ((0.0, 0.0, 0.0), (30.0, -20.0, 100.0), (0.0, 44.9, -170.0)):
+def test_attitude_within_the_limit_is_kept_and_upside_down_becomes_the_limit_tilt():
+    for euler_deg in ((0.0, 0.0, 0.0), (25.0, -15.0, 100.0), (0.0, 34.9, -170.0)):
         q = euler_to_quat(*np.radians(euler_deg))
         row, clamped = _clamped(SetpointKind.ATTITUDE, q=q, thrust=0.5)
         assert clamped == [] and np.array_equal(row[SP_Q], q)
     flipped = euler_to_quat(math.pi, 0.0, 0.0)                   # no heading to keep
     row, clamped = _clamped(SetpointKind.ATTITUDE, q=flipped, thrust=0.5)
     assert clamped == ["tilt (MPC_TILTMAX_AIR)"]
-    assert _tilt_deg(row[SP_Q]) == pytest.approx(45.0, abs=1e-6)
+    assert _tilt_deg(row[SP_Q]) == pytest.approx(35.0, abs=1e-6)
     assert _heading_deg(row[SP_Q]) == pytest.approx(0.0, abs=1e-6)
-    rolled = euler_to_quat(math.radians(45.0), 0.0, 0.0)         # tipped back about its roll
+    rolled = euler_to_quat(math.radians(35.0), 0.0, 0.0)         # tipped back about its roll
     assert np.allclose(row[SP_Q], rolled, atol=1e-9)
+    # just past 180 deg the other way round (w < 0): tipped back the other way
+    for w, roll_deg in ((-1e-10, -35.0), (0.0, 35.0)):
+        q = np.array([w, 1.0, 0.0, 0.0]) / math.hypot(w, 1.0)
+        row, _ = _clamped(SetpointKind.ATTITUDE, q=q, thrust=0.5)
+        want = euler_to_quat(math.radians(roll_deg), 0.0, 0.0)
+        assert np.allclose(row[SP_Q], want, atol=1e-9), (w, row[SP_Q])
 
 
 def _rot(q: np.ndarray) -> np.ndarray:
