@@ -58,7 +58,8 @@ MODULES: dict[str, Module] = {
     "parameters": Module(("sitl/autopilot/parameters.py",),
                          ("tests/test_parameters.py", "tests/test_failsafe_decisions.py")),
     "input guard": Module(("sitl/engine/limits.py", "sitl/config/untrusted.py"),
-                          ("tests/test_channel_parsing.py", "tests/test_limits.py")),
+                          ("tests/test_channel_parsing.py", "tests/test_limits.py",
+                           "tests/test_untrusted.py")),
     "geofence": Module(("sitl/autopilot/geofence.py",),
                        ("tests/test_geofence.py", "tests/test_failsafes.py::"
                         "test_fence_geometry_inclusion_exclusion_and_bad_items")),
