@@ -125,6 +125,50 @@ EQUIVALENT: dict[str, str] = {
         "the fallback after bisection: unreachable",
     "sitl.autopilot.mixer.x_mix__mutmut_108":
         "the fallback after bisection: unreachable",
+    "sitl.autopilot.geofence.xǁPolygonǁcontains__mutmut_14":
+        "<= on the crossing: only a point exactly on an edge changes (either way, as documented)",
+    "sitl.autopilot.geofence.xǁFenceǁcontains__mutmut_1":
+        "None for False: both falsy, the result is always a bool",
+    "sitl.autopilot.geofence.x_build_fence__mutmut_21":
+        "a group of 2 for a count below 1: refused all the same (count >= 3)",
+    "sitl.autopilot.geofence.x_build_fence__mutmut_34":
+        "vertices converted even when refused: unused, and _ne never raises",
+    "sitl.autopilot.failsafe_checks.xǁCrashCheckǁ__init____mutmut_1":
+        "None for False: the value is only ever read as a truth value",
+    "sitl.autopilot.failsafe_checks.xǁCrashCheckǁ__init____mutmut_5":
+        "the first fast sample replaces it unread (the window starts at -inf)",
+    "sitl.autopilot.failsafe_checks.xǁCrashCheckǁ__init____mutmut_6":
+        "the first fast sample replaces it unread (the window starts at -inf)",
+    "sitl.autopilot.failsafe_checks.xǁCrashCheckǁ__init____mutmut_9":
+        "None for False: the value is only ever read as a truth value",
+    "sitl.autopilot.failsafe_checks.xǁCrashCheckǁattitude__mutmut_11":
+        "None for False: the value is only ever read as a truth value",
+    "sitl.autopilot.failsafe_checks.xǁGcsLinkCheckǁ__init____mutmut_1":
+        "decide() runs only after a heartbeat, which sets it",
+    "sitl.autopilot.failsafe_checks.xǁGcsLinkCheckǁ__init____mutmut_2":
+        "decide() runs only after a heartbeat, which sets it",
+    "sitl.autopilot.failsafe_checks.xǁGcsLinkCheckǁ__init____mutmut_5":
+        "None for False: the value is only ever read as a truth value",
+    "sitl.autopilot.failsafe_checks.xǁGcsLinkCheckǁdecide__mutmut_22":
+        "None for False: the value is only ever read as a truth value",
+    "sitl.autopilot.failsafe_checks.xǁBatteryCheckǁdecide__mutmut_16":
+        ">= inside 'level != self.level': the same as >",
+    "sitl.autopilot.failsafe_checks.xǁPositionCheckǁ__init____mutmut_3":
+        "None for False: the value is only ever read as a truth value",
+    "sitl.autopilot.failsafe_checks.xǁPositionCheckǁdecide__mutmut_8":
+        "None for False: the value is only ever read as a truth value",
+    "sitl.autopilot.failsafe_checks.xǁPositionCheckǁdecide__mutmut_24":
+        "None for False: the value is only ever read as a truth value",
+    "sitl.autopilot.failsafe_checks.xǁGeofenceCheckǁ__init____mutmut_1":
+        "None for an empty Fence: only read as a truth value",
+    "sitl.autopilot.failsafe_checks.xǁGeofenceCheckǁ__init____mutmut_2":
+        "None for False: the value is only ever read as a truth value",
+    "sitl.autopilot.failsafe_checks.xǁGeofenceCheckǁ__init____mutmut_4":
+        "never read: a breach sets it to None first",
+    "sitl.autopilot.failsafe_checks.xǁGeofenceCheckǁset_fence__mutmut_2":
+        "None for False: the value is only ever read as a truth value",
+    "sitl.autopilot.failsafe_checks.xǁGeofenceCheckǁdecide__mutmut_45":
+        "None for False: the value is only ever read as a truth value",
 }
 
 
