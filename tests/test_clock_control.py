@@ -166,3 +166,39 @@ def test_mode_changes_and_their_refusals():
         assert not reply["ok"] and "n" in reply["error"]
         reply = clock.handle({"op": "step", "n": 10**6}, timeout_s=0.0)
         assert not reply["ok"] and "did not reach step" in reply["error"]
+
+
+def test_refusals_name_the_request_and_run_time_adds_up_over_pauses():
+    clock = ClockControl(ClockKind.REAL_TIME, speed_factor=2.0, physics_dt_us=1000)
+    for call, name in ((lambda: clock.step(1), "step"), (lambda: clock.run_until(5), "run_until"),
+                       (lambda: clock.allow_steps(5), "allow_steps")):
+        with pytest.raises(ValueError) as err:
+            call()
+        assert str(err.value) == (f"{name} needs lockstep mode (sitl run --lockstep, or the "
+                                  'request {"op": "mode", "mode": "lockstep"})')
+    with pytest.raises(ValueError) as err:
+        clock.step(-1)
+    assert str(err.value) == "step count must be >= 0"
+    with pytest.raises(ValueError) as err:
+        clock.set_mode(ClockKind.REAL_TIME, -1.0)
+    assert str(err.value) == "speed factor must be > 0"
+    clock.set_mode(ClockKind.REAL_TIME, 0.5)                    # slower than real time: fine
+    assert clock.status()["speed_factor"] == 0.5
+    clock.set_mode(ClockKind.REAL_TIME, 2.0)
+    with Loop(clock) as loop:
+        time.sleep(0.3)
+        clock.pause()
+        first = clock.status()
+        clock.resume()
+        time.sleep(0.3)
+        clock.pause()
+        both = clock.status()
+        # wall and sim time of both runs, not of the last one only
+        assert both["run_wall_s"] >= first["run_wall_s"] + 0.25
+        assert both["t_us"] == loop.steps * 1000
+        assert 1.0 <= both["achieved_speed_factor"] <= 2.05, both
+        clock.resume()
+    assert clock.wait_steps(0, 0.0)                             # already there: no wait
+    start = time.monotonic()
+    assert not clock.wait_steps(10 ** 9, 0.3)
+    assert 0.3 <= time.monotonic() - start < 2.0                # waited the whole timeout
