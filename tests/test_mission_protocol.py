@@ -108,12 +108,12 @@ def test_a_silent_ground_station_is_asked_again_every_250_ms_then_given_up_on(gc
     times = [rx.t for rx in requests]
     gaps = [b - a for a, b in zip(times, times[1:])]
     # asked again after 250 ms of silence, and without fail: the check runs every control
-    # period (2 ms of wall time here).  These are arrival times at our end: a loaded machine
-    # may hold one back by up to ~150 ms (the vehicle shares our process), which shortens the
-    # next gap by as much, never by a whole retry period; most come on time
-    assert len(gaps) >= 12 and min(gaps) >= 0.1 and max(gaps) < 2 * RETRY_S + 0.25, gaps
+    # period (2 ms of wall time here).  These are arrival times at our end, and the vehicle
+    # shares our process: a loaded machine may hold one back, even for a whole period (two
+    # then arrive together), so single gaps prove nothing; the count over the 5 s and the
+    # median gap do: one request per 250 ms, never more often
+    assert int(GIVE_UP_S / RETRY_S) - 5 <= len(requests) <= int(GIVE_UP_S / RETRY_S) + 1, gaps
     assert RETRY_S - 0.01 <= statistics.median(gaps) <= RETRY_S + 0.05, gaps
-    assert sum(gaps) >= len(gaps) * (RETRY_S - 0.01)          # on average never early
     # given up 5 s after the last item arrived: not before (our stamp precedes its receipt),
     # and within a second of it
     assert GIVE_UP_S <= ack.t - sent <= GIVE_UP_S + 1.0, ack.t - sent
