@@ -169,6 +169,38 @@ EQUIVALENT: dict[str, str] = {
         "None for False: the value is only ever read as a truth value",
     "sitl.autopilot.failsafe_checks.xǁGeofenceCheckǁdecide__mutmut_45":
         "None for False: the value is only ever read as a truth value",
+    "sitl.engine.limits.x__limit_tilt__mutmut_7":
+        "t <= 1e-9 for <: differs only at exactly 1e-9",
+    "sitl.engine.limits.x__limit_tilt__mutmut_24":
+        "w / tw: sw keeps its sign (only the sign is read)",
+    "sitl.engine.limits.x__limit_tilt__mutmut_46":
+        "- sz * sz: the swing's z is 0",
+    "sitl.engine.limits.x__limit_tilt__mutmut_52":
+        "< for <= at the limit: the rebuilt attitude is the same",
+    "sitl.engine.limits.x__limit_tilt__mutmut_54":
+        "/ (+-1) for * (+-1): the same",
+    "sitl.engine.limits.x__limit_tilt__mutmut_58":
+        "2 for 1: the axis is normalised next",
+    "sitl.engine.limits.x__limit_tilt__mutmut_62":
+        "-2 for -1: the axis is normalised next",
+    "sitl.engine.limits.x__limit_tilt__mutmut_77":
+        "a term of the twist's x or y (both 0) or of the swing's z (0): multiplied by zero",
+    "sitl.engine.limits.x__limit_tilt__mutmut_78":
+        "a term of the twist's x or y (both 0) or of the swing's z (0): multiplied by zero",
+    "sitl.engine.limits.x__limit_tilt__mutmut_79":
+        "a term of the twist's x or y (both 0) or of the swing's z (0): multiplied by zero",
+    "sitl.engine.limits.x__limit_tilt__mutmut_84":
+        "a term of the twist's x or y (both 0) or of the swing's z (0): multiplied by zero",
+    "sitl.engine.limits.x__limit_tilt__mutmut_91":
+        "a term of the twist's x or y (both 0) or of the swing's z (0): multiplied by zero",
+    "sitl.engine.limits.x__limit_tilt__mutmut_98":
+        "a term of the twist's x or y (both 0) or of the swing's z (0): multiplied by zero",
+    "sitl.engine.limits.x__limit_tilt__mutmut_99":
+        "a term of the twist's x or y (both 0) or of the swing's z (0): multiplied by zero",
+    "sitl.engine.limits.x__limit_tilt__mutmut_100":
+        "a term of the twist's x or y (both 0) or of the swing's z (0): multiplied by zero",
+    "sitl.engine.limits.x__limit_tilt__mutmut_104":
+        "a term of the twist's x or y (both 0) or of the swing's z (0): multiplied by zero",
 }
 
 
