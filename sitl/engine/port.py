@@ -152,10 +152,7 @@ class VehiclePort:
             if what not in self._clamp_told:
                 self._clamp_told.add(what)
                 self.notify(f"Offboard setpoint clamped: {what}")
-        watch = self.offboard_watches.get(source)
-        if watch is None:
-            watch = self.offboard_watches[source] = OffboardWatch(
-                clock if clock is not None else lambda: self._sim.t_s)
+        watch = self._watch(self.offboard_watches, source, clock)
         watch.seen()
         ap.offboard_setpoint(row)
         # judge the stream now: a mode switch queued right behind this setpoint must see it
@@ -179,12 +176,18 @@ class VehiclePort:
         if ignored is not None:
             self.offboard_ignored(ignored)
             return
-        watch = self.manual_watches.get(source)
-        if watch is None:
-            watch = self.manual_watches[source] = OffboardWatch(
-                clock if clock is not None else lambda: self._sim.t_s)
-        watch.seen()
+        self._watch(self.manual_watches, source, clock).seen()
         ap.set_manual_signal(True)
+
+    def _watch(self, watches: dict[Hashable, OffboardWatch], source: Hashable,
+               clock: Callable[[], float] | None) -> OffboardWatch:
+        """The liveness watch of one source's stream (made at its first sample, on the
+        source's clock; None: sim time)."""
+        watch = watches.get(source)
+        if watch is None:
+            watch = watches[source] = OffboardWatch(
+                clock if clock is not None else lambda: self._sim.t_s)
+        return watch
 
     def follow_target(self, pos_ned_m: np.ndarray, vel_ned_mps: np.ndarray | None) -> None:
         """Where the target of Follow Target is now (NED m) and its velocity if known."""
