@@ -55,6 +55,14 @@ class StickMode(NavMode):
         """Start from the vehicle's state at the next tick."""
         self._yaw_rad = None
 
+    def idle_on_ground(self, s: Sticks, sp: np.ndarray) -> bool:
+        """Landed with the throttle low: rotors at idle (an IDLE setpoint), as PX4 keeps a
+        landed vehicle in a stick mode; True when so."""
+        if self.ctx.state.land_detector.landed and s.throttle <= THROTTLE_LOW:
+            sp[SP_KIND] = SetpointKind.IDLE
+            return True
+        return False
+
     def sticks(self) -> Sticks:
         """The sticks now (centred once the stream is lost)."""
         man = self.ctx.state.manual
@@ -207,8 +215,7 @@ class StabilizedMode(StickMode):
         st = self.ctx.state
         s = self.sticks()
         p = st.params
-        if st.land_detector.landed and s.throttle <= THROTTLE_LOW:
-            sp[SP_KIND] = SetpointKind.IDLE
+        if self.idle_on_ground(s, sp):
             self._yaw_rad = None
             return
         tilt_max = math.radians(p["MPC_MAN_TILT_MAX"])
@@ -243,8 +250,7 @@ class AcroMode(StickMode):
         st = self.ctx.state
         s = self.sticks()
         p = st.params
-        if st.land_detector.landed and s.throttle <= THROTTLE_LOW:
-            sp[SP_KIND] = SetpointKind.IDLE
+        if self.idle_on_ground(s, sp):
             return
         e, g = p["MC_ACRO_EXPO"], p["MC_ACRO_SUPEXPO"]
         sp[SP_KIND] = SetpointKind.RATES
