@@ -8,7 +8,6 @@ after the vehicle still hears that a MISSION_CURRENT is due.
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 from typing import Union
 
@@ -37,10 +36,12 @@ Event = Union[Notice, MissionReached, MissionChanged]
 class Reader:
     """One reader's view of an Outbox: `take()` returns what arrived since its last call."""
 
-    __slots__ = ("_queue", "dropped")
+    __slots__ = ("_queue", "_capacity", "dropped")
 
-    def __init__(self, backlog: "deque[Event]", capacity: int) -> None:
-        self._queue: deque[Event] = deque(backlog, maxlen=capacity)
+    def __init__(self, backlog: list[Event], capacity: int) -> None:
+        # plain lists: a swarm holds several readers per vehicle, mostly empty or nearly so
+        self._capacity = max(1, capacity)
+        self._queue: list[Event] = backlog[-self._capacity:]   # a copy
         self.dropped = 0
 
     def __bool__(self) -> bool:
@@ -48,8 +49,7 @@ class Reader:
 
     def take(self) -> list[Event]:
         """Every event not yet taken, oldest first."""
-        out = list(self._queue)
-        self._queue.clear()
+        out, self._queue = self._queue, []
         return out
 
     def notices(self) -> list[Notice]:
@@ -57,9 +57,11 @@ class Reader:
         return [e for e in self.take() if isinstance(e, Notice)]
 
     def _push(self, event: Event) -> None:
-        if len(self._queue) == self._queue.maxlen:
+        queue = self._queue
+        if len(queue) >= self._capacity:   # a reader that never reads: the oldest go
             self.dropped += 1
-        self._queue.append(event)
+            del queue[0]
+        queue.append(event)
 
 
 class Outbox:
@@ -69,10 +71,13 @@ class Outbox:
 
     def __init__(self) -> None:
         self._readers: list[Reader] = []
-        self._retained: deque[Event] = deque(maxlen=RETAINED)
+        self._retained: list[Event] = []   # the last RETAINED events
 
     def post(self, event: Event) -> None:
-        self._retained.append(event)
+        retained = self._retained
+        if len(retained) >= RETAINED:
+            del retained[0]
+        retained.append(event)
         for reader in self._readers:
             reader._push(event)
 
@@ -81,7 +86,7 @@ class Outbox:
 
     def reader(self, capacity: int = READER_CAPACITY, replay: bool = True) -> Reader:
         """A new reader; with replay it starts with the retained events."""
-        r = Reader(self._retained if replay else deque(), capacity)
+        r = Reader(self._retained if replay else [], capacity)
         self._readers.append(r)
         return r
 

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from enum import Enum
 from functools import lru_cache
 from importlib import resources
+from types import MappingProxyType
 
 
 class ParamType(str, Enum):
@@ -44,12 +45,19 @@ def definitions() -> Mapping[str, ParamDef]:
                            d["unit"], d["description"]) for name, d in raw.items()}
 
 
+@lru_cache(maxsize=1)
+def _defaults() -> Mapping[str, float]:
+    """Every parameter's default value (shared by all vehicles; never written)."""
+    return MappingProxyType({name: d.default for name, d in definitions().items()})
+
+
 class Parameters:
     """A vehicle's parameter values; listeners hear every accepted change."""
 
     def __init__(self, overrides: Mapping[str, float] | None = None) -> None:
         self._defs = definitions()
-        self._values: dict[str, float] = {n: d.default for n, d in self._defs.items()}
+        self._defaults = _defaults()
+        self._changed: dict[str, float] = {}   # only what was set: a swarm shares the defaults
         self._listeners: list[Callable[[str, float], None]] = []
         # bumps at every accepted set: per-tick readers cache derived values against it
         # (cheaper than a listener, and nothing to unsubscribe when an autopilot is replaced)
@@ -58,16 +66,17 @@ class Parameters:
             self.set(name, value)
 
     def __getitem__(self, name: str) -> float:
-        return self._values[name]
+        value = self._changed.get(name)
+        return self._defaults[name] if value is None else value
 
     def __contains__(self, name: object) -> bool:
-        return name in self._values
+        return name in self._defaults
 
     def __iter__(self) -> Iterator[str]:
-        return iter(self._values)
+        return iter(self._defaults)
 
     def __len__(self) -> int:
-        return len(self._values)
+        return len(self._defaults)
 
     def definition(self, name: str) -> ParamDef:
         if name not in self._defs:
@@ -77,7 +86,7 @@ class Parameters:
     def get(self, name: str) -> float:
         """Value of a parameter (ParamError if unknown)."""
         self.definition(name)
-        return self._values[name]
+        return self[name]
 
     def set(self, name: str, value: float) -> float:
         """Set a parameter after checking type and range; returns the stored value."""
@@ -91,7 +100,7 @@ class Parameters:
             v = int(v)
         if not d.min <= v <= d.max:
             raise ParamError(f"{name}: {value!r} is outside [{d.min:g}, {d.max:g}] {d.unit}".strip())
-        self._values[name] = v
+        self._changed[name] = v
         self.version += 1
         for listener in self._listeners:
             listener(name, v)
@@ -100,7 +109,7 @@ class Parameters:
     def reset(self, keep: tuple[str, ...] = ()) -> None:
         """Every parameter back to its default (except those named in keep)."""
         for name, d in self._defs.items():
-            if name not in keep and self._values[name] != d.default:
+            if name not in keep and self[name] != d.default:
                 self.set(name, d.default)
 
     def subscribe(self, listener: Callable[[str, float], None]) -> None:

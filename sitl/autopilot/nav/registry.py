@@ -30,6 +30,22 @@ MODES: dict[FlightMode, type[NavMode]] = {
 }
 
 
-def build_modes(ctx: NavContext) -> dict[FlightMode, NavMode]:
-    """One instance of every registered mode for one vehicle."""
-    return {mode: cls(ctx, mode) for mode, cls in MODES.items()}
+class ModeTable(dict[FlightMode, NavMode]):
+    """One vehicle's navigator modes, each built the first time it is asked for: a swarm's
+    vehicles fly few of the modes (a mode's constructor only sets its own fields)."""
+
+    def __init__(self, ctx: NavContext) -> None:
+        super().__init__()
+        self._ctx = ctx
+
+    def __missing__(self, mode: FlightMode) -> NavMode:
+        nav = self[mode] = MODES[mode](self._ctx, mode)   # KeyError: not a registered mode
+        return nav
+
+    def get(self, mode: FlightMode, default: NavMode | None = None) -> NavMode | None:  # type: ignore[override]
+        return self[mode] if mode in MODES else default
+
+
+def build_modes(ctx: NavContext) -> ModeTable:
+    """Every registered mode of one vehicle (built on first use)."""
+    return ModeTable(ctx)

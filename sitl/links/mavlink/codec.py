@@ -39,6 +39,19 @@ def _fast_pack(self, mavobj, crc_extra, payload, force_mavlink1=False):
 
 mav.MAVLink_message._pack = _fast_pack  # only encoders with sitl_fast take the fast path
 
+# every pymavlink MAVLink object makes its own struct.Struct unpackers (~0.8 KiB); they are
+# read-only, so a swarm's encoders and parsers (two or more per vehicle) share one set
+_UNPACKERS = tuple(name for name, value in vars(mav.MAVLink(None)).items()
+                   if isinstance(value, struct.Struct))
+_SHARED = mav.MAVLink(None)
+
+
+def share_unpackers(m: mav.MAVLink) -> mav.MAVLink:
+    """Give m the shared unpackers in place of its own; returns m."""
+    for name in _UNPACKERS:
+        setattr(m, name, getattr(_SHARED, name))
+    return m
+
 
 class Encoder(mav.MAVLink):
     """A MAVLink 2 encoder for one link: ``encode(msg)`` returns the packet, seq advanced."""
@@ -47,6 +60,7 @@ class Encoder(mav.MAVLink):
 
     def __init__(self, sysid: int, compid: int) -> None:
         super().__init__(None, srcSystem=sysid, srcComponent=compid)
+        share_unpackers(self)
 
     def encode(self, msg: mav.MAVLink_message) -> bytes:
         buf = msg.pack(self)
