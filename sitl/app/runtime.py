@@ -21,6 +21,10 @@ from sitl.links.mavlink.link import MavlinkLink
 from sitl.links.supervisor import Supervisor
 
 SELECT_TIMEOUT_S = 0.05
+# free run: a link's pending packets go out once the oldest is this old (wall time), so at
+# 100x one datagram carries ~25 control periods' telemetry instead of one (each sendto costs
+# the sender ~10-19 us on loopback); on a paced clock they go every control period
+HOLD_S = 0.001
 
 
 class Runtime:
@@ -116,6 +120,14 @@ class Runtime:
                     hook(t_us, snapshot)
                 if reader:
                     link.notify(reader.take(), snapshot)
+        self._flush(self.clock.free_running)
+
+    def _flush(self, hold: bool = False) -> None:
+        """Send every link's pending packets; with `hold`, only those pending >= HOLD_S."""
+        now = time.monotonic() if hold else 0.0
+        for link in self.links:
+            if link.pending and (not hold or now - link.pending_since_s >= HOLD_S):
+                link.flush()
 
     def run(self) -> None:
         """Run until stop() or end_us (blocks the calling thread, which becomes the simulation
@@ -131,6 +143,7 @@ class Runtime:
             engine.drain_inbox()  # also while paused: commands are answered, links stay alive
             allowed = clock.allowance()
             if allowed == 0:
+                self._flush()   # nothing waits in a buffer while the clock stands still
                 clock.idle()
                 continue
             limit = None if allowed == UNLIMITED else allowed
@@ -141,6 +154,7 @@ class Runtime:
             clock.advanced(sim.t_us, sim.physics_steps)
             if self.end_us is not None and sim.t_us >= self.end_us:
                 self.stop_event.set()
+        self._flush()
         deadline = time.monotonic() + 1.0
         while self.supervisor.alive("network") and time.monotonic() < deadline:
             time.sleep(0.01)

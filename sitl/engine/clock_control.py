@@ -50,6 +50,11 @@ class ClockControl:
             self._target_steps = max(self._target_steps, physics_steps)
             self._begin_segment()
 
+    @property
+    def free_running(self) -> bool:
+        """Is the clock running as fast as the CPU allows (free run, not paused)?"""
+        return self._kind is ClockKind.FREE_RUN and not self._paused
+
     def allowance(self) -> int:
         """Physics steps the simulation may take now: UNLIMITED, 0 (wait) or a count."""
         with self._cv:

@@ -13,6 +13,7 @@ the services (``sitl.links.mavlink.services``).
 from __future__ import annotations
 
 import threading
+import time
 import zlib
 from collections.abc import Callable, Sequence
 from queue import SimpleQueue
@@ -23,7 +24,7 @@ from pymavlink.dialects.v20 import common as mav
 from sitl.autopilot.notices import Event
 from sitl.engine.snapshot import VehicleSnapshot
 from sitl.links.mavlink import forwarding, guard, signing
-from sitl.links.mavlink.codec import Encoder
+from sitl.links.mavlink.codec import Encoder, share_unpackers
 from sitl.links.mavlink.endpoints import Endpoint, UdpEndpoint
 from sitl.links.mavlink.messages import LinkContext, LinkProfile
 from sitl.links.mavlink.services import SERVICES, Service, ServiceFactory
@@ -32,12 +33,47 @@ from sitl.links.mavlink.services.base import CommandHandler, SnapshotFn, TickHoo
 if TYPE_CHECKING:
     from sitl.engine.port import VehiclePort
 
+MAX_DATAGRAM = 1400          # bytes per datagram sent; MAVSDK reads datagrams into 2048 bytes
 INBOX_MAX = 4096             # queued messages per Runtime inbox; more are dropped and counted
 MAX_PARSERS = 64             # peers come and go (or are spoofed): beyond this, start afresh
 
-Handler = Callable[[mav.MAVLink_message], None]
-# per message id: the fields naming its target system and component (None: it has none)
-Route = tuple[str | None, str | None, tuple[Handler, ...]]
+# per message id: the fields naming its target system and component (None: it has none) and
+# the services (by name) that handle it
+Route = tuple[str | None, str | None, tuple[str, ...]]
+_ROUTES: dict[tuple[tuple[str, tuple[int, ...]], ...], dict[int, Route]] = {}
+_OWNERS: dict[tuple[tuple[str, tuple[int, ...]], ...], dict[int, str]] = {}
+
+
+def routes(services: Sequence[Service]) -> dict[int, Route]:
+    """The dispatch table of a list of services, built once per distinct list and shared by
+    every link that has it (a swarm's links would otherwise each hold the same table)."""
+    key = tuple((s.name, tuple(s.messages)) for s in services)
+    table = _ROUTES.get(key)
+    if table is None:
+        table = {}
+        for name, messages in key:
+            for msg_id in messages:
+                system, component, names = table.get(msg_id, (*target_fields(msg_id), ()))
+                table[msg_id] = (system, component, names + (name,))
+        _ROUTES[key] = table
+    return table
+
+
+def command_owners(services: Sequence[Service]) -> dict[int, str]:
+    """Which service (by name) handles each MAV_CMD id, built once per distinct list of
+    services and shared; ValueError when two services claim one command."""
+    key = tuple((s.name, tuple(getattr(s, "commands", {}))) for s in services)
+    table = _OWNERS.get(key)
+    if table is None:
+        table = {}
+        for name, commands in key:
+            for command in commands:
+                if command in table:
+                    raise ValueError(f"MAVLink command {command} registered twice "
+                                     f"(again by {name})")
+                table[command] = name
+        _OWNERS[key] = table
+    return table
 
 
 def target_fields(msg_id: int) -> tuple[str | None, str | None]:
@@ -68,6 +104,8 @@ class MavlinkLink:
         self.port = port
         self.tlog = tlog
         self.lock = threading.Lock()
+        self.pending = bytearray()    # packets not sent yet: one datagram (see ``queue``)
+        self.pending_since_s = 0.0    # time.monotonic() of the oldest pending packet
         self.encoder = Encoder(sysid, 1)
         self._parsers: dict[Any, mav.MAVLink] = {}
         self.stats = guard.new_counters()
@@ -75,30 +113,27 @@ class MavlinkLink:
         if signing_key is not None:
             signing.enable_outgoing(self.encoder, signing_key, zlib.crc32(name.encode()))
         self.services: dict[str, Service] = {}
-        self.command_handlers: dict[int, CommandHandler] = {}
-        self._dispatch: dict[int, Route] = {}
         self.tick_hooks: tuple[TickHook, ...] = ()
         self.forward_to: tuple[MavlinkLink, ...] = ()   # the vehicle's other links (forwarding)
         self.seen: set[tuple[int, int]] = set()         # (system, component) heard on this link
         for make in services:
             self._register(make(self))
+        self._dispatch = routes(list(self.services.values()))
+        self._command_owners = command_owners(list(self.services.values()))
         self._bind_entry_points()
 
     # ----------------------------------------------------------------------- the services
     def _register(self, service: Service) -> None:
-        """Enter a service's message ids and command ids in the link's tables."""
+        """Enter a service in the link's table (its message and command ids: in the shared
+        tables, ``routes`` and ``command_owners``)."""
         if service.name in self.services:
             raise ValueError(f"two MAVLink services named {service.name!r}")
         self.services[service.name] = service
-        for msg_id in service.messages:
-            system, component, handlers = self._dispatch.get(msg_id,
-                                                             (*target_fields(msg_id), ()))
-            self._dispatch[msg_id] = (system, component, handlers + (service.handle,))
-        for command, handler in getattr(service, "commands", {}).items():
-            if command in self.command_handlers:
-                raise ValueError(f"MAVLink command {command} registered twice "
-                                 f"(again by {service.name})")
-            self.command_handlers[command] = handler
+
+    def command_handler(self, command: int) -> CommandHandler | None:
+        """The handler a service registered for MAV_CMD id `command` (None: nobody)."""
+        owner = self._command_owners.get(command)
+        return None if owner is None else self.services[owner].commands[command]  # type: ignore[attr-defined]
 
     def _bind_entry_points(self) -> None:
         """The runtime's calls, bound straight to the service methods (no extra layer on the
@@ -127,11 +162,35 @@ class MavlinkLink:
         return self._streams.last_snapshot
 
     # ------------------------------------------------------------------------------ sending
+    def queue(self, buf: bytes) -> None:
+        """Caller holds the lock: add one packet to the pending datagram; a full datagram goes
+        out first.  The runtime decides when the rest goes (``flush``): every control period
+        on a paced clock, every millisecond of wall time in free run."""
+        pending = self.pending
+        if pending and len(pending) + len(buf) > MAX_DATAGRAM:
+            self.endpoint.send(bytes(pending))
+            pending.clear()
+        if not pending:
+            self.pending_since_s = time.monotonic()
+        pending += buf
+
+    def flush(self) -> None:
+        """Send the pending packets now (any thread)."""
+        with self.lock:
+            self._flush_locked()
+
+    def _flush_locked(self) -> None:
+        if self.pending:
+            self.endpoint.send(bytes(self.pending))
+            self.pending.clear()
+
     def send(self, msg: mav.MAVLink_message) -> None:
-        """Encode and send one message now (any thread), logged in the tlog."""
+        """Encode and send one message now, after the pending ones (any thread), logged in
+        the tlog."""
         with self.lock:
             buf = self.encoder.encode(msg)
-            self.endpoint.send(buf)
+            self.queue(buf)
+            self._flush_locked()
             self.stats["tx"] += 1
             if self.tlog is not None:
                 self.tlog.write(buf)
@@ -140,27 +199,22 @@ class MavlinkLink:
         """Network thread: send a message another link received, bytes unchanged (its
         sender's sequence number and signature), not logged again in the tlog."""
         with self.lock:
-            self.endpoint.send(buf)
+            self.queue(buf)
+            self._flush_locked()
             self.stats["tx_forwarded"] += 1
 
-    def send_payloads(self, msg_id: int, crc_extra: int, payloads: Sequence[bytes],
-                      batch_bytes: int = 1400) -> None:
+    def send_payloads(self, msg_id: int, crc_extra: int, payloads: Sequence[bytes]) -> None:
         """Send many messages of one id from packed payloads (bulk data), several frames per
-        datagram up to batch_bytes (MAVSDK reads 2048-byte datagrams), each in the tlog.
-        Unsigned links only: a signing link sends message objects with ``send``."""
+        datagram, each in the tlog.  Unsigned links only: a signing link sends message
+        objects with ``send``."""
         assert self.signing_key is None
-        out = bytearray()
         with self.lock:
             for p in payloads:
                 buf = self.encoder.frame(msg_id, crc_extra, p)
-                if len(out) + len(buf) > batch_bytes:
-                    self.endpoint.send(bytes(out))
-                    out.clear()
-                out += buf
+                self.queue(buf)
                 if self.tlog is not None:
                     self.tlog.write(buf)
-            if out:
-                self.endpoint.send(bytes(out))
+            self._flush_locked()
             self.stats["tx"] += len(payloads)
 
     def notify(self, events: list[Event], snapshot: SnapshotFn) -> None:
@@ -185,7 +239,7 @@ class MavlinkLink:
             else:
                 parser = mav.MAVLink(None, srcSystem=self.sysid, srcComponent=1)
                 parser.robust_parsing = True
-            self._parsers[peer] = parser
+            self._parsers[peer] = share_unpackers(parser)
         return parser
 
     def _parse(self, data: bytes, peer: Any) -> list[mav.MAVLink_message]:
@@ -253,11 +307,12 @@ class MavlinkLink:
         route = self._dispatch.get(msg.get_msgId())
         if route is None:
             return
-        system, component, handlers = route
+        system, component, names = route
         if system is not None:
             comp = getattr(msg, component) if component is not None else None
             if getattr(msg, system) not in (0, self.sysid) or comp not in (None, 0, 1):
                 self.stats["rx_ignored"] += 1
                 return
-        for handler in handlers:
-            handler(msg)
+        services = self.services
+        for name in names:
+            services[name].handle(msg)

@@ -3,7 +3,7 @@ registered the command id, answered with one COMMAND_ACK; a client's retry of a 
 effects is answered again but acted on once, a request for data is answered in full every time.
 
 Which commands exist is up to the services (``commands`` of each, gathered by the link into
-``link.command_handlers``); an id nobody registered is answered UNSUPPORTED.
+``link.command_handler``); an id nobody registered is answered UNSUPPORTED.
 """
 
 from __future__ import annotations
@@ -69,7 +69,7 @@ class CommandService:
             # a retry (same bytes, nothing changed since): answer again, act once
             self._ack(msg, recent[1])
             return
-        handler = self.link.command_handlers.get(msg.command)
+        handler = self.link.command_handler(msg.command)
         reply = handler(decode(msg)) if handler is not None else mav.MAV_RESULT_UNSUPPORTED
         result, then = (reply, None) if isinstance(reply, int) else reply
         if result != mav.MAV_RESULT_ACCEPTED:

@@ -9,13 +9,14 @@ control period and ``link.on_tick`` (this ``send_due``) when something is due.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mav
 
 from sitl.autopilot.modes import FlightMode
 from sitl.engine.snapshot import VehicleSnapshot
-from sitl.links.mavlink.messages import BUILDERS, DEFAULT_RATES_HZ
+from sitl.links.mavlink.messages import BUILDERS, DEFAULT_RATES_HZ, LinkProfile
 from sitl.links.mavlink.services.base import (
     CommandArgs, CommandHandler, Reply, SnapshotFn, as_int,
 )
@@ -24,8 +25,13 @@ if TYPE_CHECKING:
     from sitl.links.mavlink.link import MavlinkLink
 
 HEARTBEAT_INTERVAL_US = 1_000_000   # of sim time (the network thread adds a wall-clock floor)
-MAX_DATAGRAM = 1400          # bytes; MAVSDK reads datagrams into a 2048-byte buffer
 Built = dict[int, tuple[mav.MAVLink_message, bytes]]
+
+
+@lru_cache(maxsize=None)
+def _default_intervals_us(profile: LinkProfile) -> dict[int, int]:
+    """A link profile's default stream intervals (us), message ids in the rate table's order."""
+    return {mid: int(round(1e6 / hz)) for mid, hz in DEFAULT_RATES_HZ[profile].items() if hz > 0}
 
 
 class StreamService:
@@ -56,16 +62,18 @@ class StreamService:
         """Streams receive no messages (their commands come through the command service)."""
 
     def restore_default_rates(self, msg_id: int | None = None) -> None:
-        """The link profile's rate of msg_id (default: of every message)."""
-        defaults = DEFAULT_RATES_HZ[self.link.profile]
-        ids = [msg_id] if msg_id is not None else list(defaults)
-        for mid in ids:
-            hz = defaults.get(mid, 0.0)
-            if hz > 0:
-                self.intervals_us[mid] = int(round(1e6 / hz))
-            else:
-                self.intervals_us.pop(mid, None)
-            self._next_due_us.pop(mid, None)
+        """The link profile's rate of msg_id (default: every message at the profile's
+        rate, and no other)."""
+        defaults = _default_intervals_us(self.link.profile)
+        if msg_id is None:
+            self.intervals_us = dict(defaults)   # the ints shared with every other link
+            self._next_due_us.clear()
+        elif msg_id in defaults:
+            self.intervals_us[msg_id] = defaults[msg_id]
+            self._next_due_us.pop(msg_id, None)
+        else:
+            self.intervals_us.pop(msg_id, None)
+            self._next_due_us.pop(msg_id, None)
         self._earliest_due_us = 0
 
     def due(self, t_us: int) -> bool:
@@ -77,8 +85,9 @@ class StreamService:
         first when one second of sim time passed or arming, the mode or the status changed.
         The runtime calls it when ``due(t_us)`` (called otherwise it finds nothing to send).
 
-        ``built`` caches this tick's messages across the vehicle's links; the due packets go out
-        together in as few datagrams as fit (MAVLink allows several packets per datagram).
+        ``built`` caches this tick's messages across the vehicle's links; the due packets join
+        the link's pending datagram (MAVLink allows several packets per datagram), which the
+        runtime flushes.
         """
         next_due = self._next_due_us
         due = []
@@ -111,9 +120,8 @@ class StreamService:
         """Reschedule and send the due streams; the earliest next due time."""
         link = self.link
         intervals, next_due = self.intervals_us, self._next_due_us
-        encoder, endpoint, tlog, ctx = link.encoder, link.endpoint, link.tlog, link.ctx
+        encoder, queue, tlog, ctx = link.encoder, link.queue, link.tlog, link.ctx
         signed = link.signing_key is not None
-        out = bytearray()
         with link.lock:
             for mid in due:
                 iv = intervals[mid]
@@ -129,15 +137,10 @@ class StreamService:
                     cache[mid] = (msg, buf)
                 else:  # same message on another link: only the sequence number differs
                     buf = encoder.resequence(entry[1], entry[0].crc_extra)
-                if len(out) + len(buf) > MAX_DATAGRAM:
-                    endpoint.send(bytes(out))
-                    out.clear()
-                out += buf
+                queue(buf)
                 if tlog is not None:
                     tlog.write(buf)
             link.stats["tx"] += len(due)
-            if out:
-                endpoint.send(bytes(out))
         return earliest
 
     # --------------------------------------------------------------------------- commands
