@@ -55,6 +55,8 @@ class UdpEndpoint:
 
     def __init__(self, bind: Address, remotes: list[Address],
                  sock: socket.socket | None = None) -> None:
+        # packets already sent from this socket: the boot beacon's HEARTBEAT (sequence 0)
+        self.sent_before = 1 if sock is not None else 0
         if sock is not None:   # already bound (the boot beacon's)
             self.sock = sock
         else:

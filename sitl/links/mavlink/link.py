@@ -107,6 +107,8 @@ class MavlinkLink:
         self.pending = bytearray()    # packets not sent yet: one datagram (see ``queue``)
         self.pending_since_s = 0.0    # time.monotonic() of the oldest pending packet
         self.encoder = Encoder(sysid, 1)
+        # the sequence goes on after the boot beacon's HEARTBEAT, as a client counts losses
+        self.encoder.seq = getattr(endpoint, "sent_before", 0) % 256
         self._parsers: dict[Any, mav.MAVLink] = {}
         self.stats = guard.new_counters()
         self.signing_key = signing_key
