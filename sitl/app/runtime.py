@@ -118,7 +118,7 @@ class Runtime:
                     link.on_tick(t_us, snapshot, built)
                 for hook in link.tick_hooks:
                     hook(t_us, snapshot)
-                if reader:
+                if reader.waiting:
                     link.notify(reader.take(), snapshot)
         self._flush(self.clock.free_running)
 

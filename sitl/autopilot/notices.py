@@ -36,20 +36,22 @@ Event = Union[Notice, MissionReached, MissionChanged]
 class Reader:
     """One reader's view of an Outbox: `take()` returns what arrived since its last call."""
 
-    __slots__ = ("_queue", "_capacity", "dropped")
+    __slots__ = ("waiting", "_capacity", "dropped")
 
     def __init__(self, backlog: list[Event], capacity: int) -> None:
         # plain lists: a swarm holds several readers per vehicle, mostly empty or nearly so
         self._capacity = max(1, capacity)
-        self._queue: list[Event] = backlog[-self._capacity:]   # a copy
+        # the events not taken yet (read-only for others: a per-tick `if reader.waiting:`
+        # costs no call)
+        self.waiting: list[Event] = backlog[-self._capacity:]   # a copy
         self.dropped = 0
 
     def __bool__(self) -> bool:
-        return bool(self._queue)
+        return bool(self.waiting)
 
     def take(self) -> list[Event]:
         """Every event not yet taken, oldest first."""
-        out, self._queue = self._queue, []
+        out, self.waiting = self.waiting, []
         return out
 
     def notices(self) -> list[Notice]:
@@ -57,7 +59,7 @@ class Reader:
         return [e for e in self.take() if isinstance(e, Notice)]
 
     def _push(self, event: Event) -> None:
-        queue = self._queue
+        queue = self.waiting
         if len(queue) >= self._capacity:   # a reader that never reads: the oldest go
             self.dropped += 1
             del queue[0]

@@ -85,7 +85,7 @@ class Console:
         lines: list[str] = []
         t_s = sim.t_us * 1e-6
         for k, sysid, reader in self._readers:
-            if reader:
+            if reader.waiting:
                 lines += self._lines(sim, k, f"[t={t_s:.3f} s] vehicle {sysid}: ",
                                      reader.take())
         if lines:

@@ -114,7 +114,7 @@ class VehicleBus:
     def _publish_notices(self, sim: object) -> None:
         """Tick hook: each vehicle's new notices and mission events, one JSON sample each."""
         for k, reader in enumerate(self._notices):
-            if reader:
+            if reader.waiting:
                 for event in reader.take():
                     if not isinstance(event, MissionChanged):   # MISSION_CURRENT's trigger
                         self._notice_pubs[k].put(json.dumps(notice_body(event,
