@@ -27,7 +27,8 @@ from sitl.links.mavlink import forwarding, guard, signing
 from sitl.links.mavlink.codec import Encoder, share_unpackers
 from sitl.links.mavlink.endpoints import Endpoint, UdpEndpoint
 from sitl.links.mavlink.messages import LinkContext, LinkProfile
-from sitl.links.mavlink.services import SERVICES, Service, ServiceFactory
+from sitl.links.mavlink.service_table import LinkServices
+from sitl.links.mavlink.services import SERVICES, ServiceFactory
 from sitl.links.mavlink.services.base import CommandHandler, SnapshotFn, TickHook
 
 if TYPE_CHECKING:
@@ -36,55 +37,6 @@ if TYPE_CHECKING:
 MAX_DATAGRAM = 1400          # bytes per datagram sent; MAVSDK reads datagrams into 2048 bytes
 INBOX_MAX = 4096             # queued messages per Runtime inbox; more are dropped and counted
 MAX_PARSERS = 64             # peers come and go (or are spoofed): beyond this, start afresh
-
-# per message id: the fields naming its target system and component (None: it has none) and
-# the services (by name) that handle it
-Route = tuple[str | None, str | None, tuple[str, ...]]
-_ROUTES: dict[tuple[tuple[str, tuple[int, ...]], ...], dict[int, Route]] = {}
-_OWNERS: dict[tuple[tuple[str, tuple[int, ...]], ...], dict[int, str]] = {}
-
-
-def routes(services: Sequence[Service]) -> dict[int, Route]:
-    """The dispatch table of a list of services, built once per distinct list and shared by
-    every link that has it (a swarm's links would otherwise each hold the same table)."""
-    key = tuple((s.name, tuple(s.messages)) for s in services)
-    table = _ROUTES.get(key)
-    if table is None:
-        table = {}
-        for name, messages in key:
-            for msg_id in messages:
-                system, component, names = table.get(msg_id, (*target_fields(msg_id), ()))
-                table[msg_id] = (system, component, names + (name,))
-        _ROUTES[key] = table
-    return table
-
-
-def command_owners(services: Sequence[Service]) -> dict[int, str]:
-    """Which service (by name) handles each MAV_CMD id, built once per distinct list of
-    services and shared; ValueError when two services claim one command."""
-    key = tuple((s.name, tuple(getattr(s, "commands", {}))) for s in services)
-    table = _OWNERS.get(key)
-    if table is None:
-        table = {}
-        for name, commands in key:
-            for command in commands:
-                if command in table:
-                    raise ValueError(f"MAVLink command {command} registered twice "
-                                     f"(again by {name})")
-                table[command] = name
-        _OWNERS[key] = table
-    return table
-
-
-def target_fields(msg_id: int) -> tuple[str | None, str | None]:
-    """The fields of a message that address a system and a component (MANUAL_CONTROL says
-    just ``target``; HEARTBEAT has neither, SET_MODE no component)."""
-    fields = mav.mavlink_map[msg_id].fieldnames
-    system = "target_system" if "target_system" in fields else \
-        "target" if "target" in fields else None
-    component = "target_component" if system and "target_component" in fields else None
-    return system, component
-
 
 class MavlinkLink:
     """A vehicle's MAVLink presence on one endpoint."""
@@ -114,24 +66,15 @@ class MavlinkLink:
         self.signing_key = signing_key
         if signing_key is not None:
             signing.enable_outgoing(self.encoder, signing_key, zlib.crc32(name.encode()))
-        self.services: dict[str, Service] = {}
         self.tick_hooks: tuple[TickHook, ...] = ()
         self.forward_to: tuple[MavlinkLink, ...] = ()   # the vehicle's other links (forwarding)
         self.seen: set[tuple[int, int]] = set()         # (system, component) heard on this link
-        for make in services:
-            self._register(make(self))
-        self._dispatch = routes(list(self.services.values()))
-        self._command_owners = command_owners(list(self.services.values()))
+        self.services = LinkServices(self, services)   # the lazy ones built on first use
+        self._dispatch = self.services.tables.routes
+        self._command_owners = self.services.tables.command_owners
         self._bind_entry_points()
 
     # ----------------------------------------------------------------------- the services
-    def _register(self, service: Service) -> None:
-        """Enter a service in the link's table (its message and command ids: in the shared
-        tables, ``routes`` and ``command_owners``)."""
-        if service.name in self.services:
-            raise ValueError(f"two MAVLink services named {service.name!r}")
-        self.services[service.name] = service
-
     def command_handler(self, command: int) -> CommandHandler | None:
         """The handler a service registered for MAV_CMD id `command` (None: nobody)."""
         owner = self._command_owners.get(command)

@@ -53,7 +53,7 @@ def _rate(hz: float | None) -> str:
 def _received(link: MavlinkLink) -> list[str]:
     lines = ["## Messages a client sends", "",
              "| message | id | service | the vehicle |", "| --- | --- | --- | --- |"]
-    for service in link.services.values():
+    for service in link.services.every():
         ignored = getattr(service, "ignored", frozenset())
         for mid in service.messages:
             what = "accepts and ignores it" if mid in ignored else "handles it"
@@ -67,7 +67,7 @@ def _received(link: MavlinkLink) -> list[str]:
 
 def _commands(link: MavlinkLink) -> list[str]:
     names = _command_names()
-    owner = {cid: s for s in link.services.values() for cid in getattr(s, "commands", {})}
+    owner = {cid: s for s in link.services.every() for cid in getattr(s, "commands", {})}
     lines = ["## Commands (COMMAND_LONG and COMMAND_INT)", "",
              "One COMMAND_ACK per command received.  A request for data is answered (and the "
              "data sent) every time; a command with effects repeated byte for byte within 3 s "
