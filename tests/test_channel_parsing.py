@@ -173,6 +173,21 @@ def test_world_clock_messages_parse_or_refuse(data, period_us):
         _one_line(exc)
 
 
+def test_a_world_step_spans_its_sync_period():
+    step_us = 5 * 4000   # a step of 5 control periods
+    assert pr.parse_step(b'{"seq": 2, "t_us": 60000}', step_us) == pr.Step(2, 60000)
+    with pytest.raises(Refused, match="step 2 is for t_us 60000"):
+        pr.parse_step(b'{"seq": 2, "t_us": 12000}', step_us)   # a control period's step
+    reply = {"worker": "w0", "instance": 4, "t_us": 40000, "control_dt_us": 4000,
+             "step_us": step_us, "mode": "lockstep"}
+    joined = pr.parse_joined(json.dumps(reply).encode())
+    assert (joined.control_dt_us, joined.step_us, joined.t_us) == (4000, 20000, 40000)
+    with pytest.raises(Refused, match="not a whole number of 4000 us periods"):
+        pr.parse_joined(json.dumps({**reply, "step_us": 6000}).encode())
+    with pytest.raises(Refused):
+        pr.parse_joined(json.dumps({**reply, "step_us": pr.MAX_STEP_US + 4000}).encode())
+
+
 @FAST
 @given(st.one_of(st.none(), cf.selector_text), st.one_of(st.none(), cf.selector_text))
 def test_join_parameters_parse_or_refuse(count, worker):

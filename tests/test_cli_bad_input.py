@@ -106,6 +106,9 @@ CASES = {
     "check_inf_value": ("check-config {d}/inf_vehicle.toml", ["mass"]),
     "check_negative_value": ("check-config {d}/negative_vehicle.toml", ["mass",
                                                                          "greater than 0"]),
+    # --- sitl world
+    "world_sync_zero": ("world --sync-periods 0", ["sync periods", "1..250"]),
+    "world_sync_long": ("world --sync-periods 251", ["sync periods", "1000000 us"]),
     # --- the command itself
     "no_command": ("", ["required", "command"]),
     "unknown_command": ("fly", ["invalid choice", "'fly'"]),

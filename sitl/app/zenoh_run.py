@@ -33,6 +33,8 @@ def add_run_arguments(run: argparse.ArgumentParser, positive_float: Callable) ->
 
 def add_world_parser(sub: Any, positive_float: Callable) -> None:
     """`sitl world`: the coordinator of a distributed world."""
+    from sitl.world.protocol import DEFAULT_SYNC_PERIODS   # (no Zenoh import)
+
     w = sub.add_parser("world", help="run a world coordinator (clock, membership, Zenoh "
                        "router) that `sitl run --world W --connect ...` workers join",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -45,7 +47,10 @@ def add_world_parser(sub: Any, positive_float: Callable) -> None:
                    help="real-time world paced at X times wall time (default: lockstep, "
                    "each step when every worker is done)")
     w.add_argument("--control-rate", type=positive_float, default=250.0, metavar="HZ",
-                   help="world steps per simulated second (the vehicles' control rate)")
+                   help="the vehicles' control rate: control periods per simulated second")
+    w.add_argument("--sync-periods", type=int, default=DEFAULT_SYNC_PERIODS, metavar="K",
+                   help="control periods per world step: workers run K periods on their own "
+                   "between two clock messages (5: the period of the default 50 Hz states)")
     w.add_argument("--duration", type=positive_float, metavar="S",
                    help="stop after S seconds of world time")
 
@@ -60,7 +65,7 @@ def cmd_world(args: argparse.Namespace) -> int:
         coord = Coordinator(args.name, listen, lockstep=args.speed_factor is None,
                             speed_factor=args.speed_factor or 1.0,
                             control_dt_us=int(round(1e6 / args.control_rate)),
-                            connect=args.connect,
+                            sync_periods=args.sync_periods, connect=args.connect,
                             say=lambda text: print(text, flush=True))
     except ValueError as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)
@@ -69,7 +74,8 @@ def cmd_world(args: argparse.Namespace) -> int:
         signal.signal(sig, lambda *_: coord.stop())
     mode = "lockstep" if coord.lockstep else f"real time x{coord.speed_factor:g}"
     print(f"sitl: world {coord.world} ready: router on {', '.join(listen)} ({mode}, step "
-          f"{coord.control_dt_us} us)", flush=True)
+          f"{coord.step_us} us = {coord.step_us // coord.control_dt_us} control periods)",
+          flush=True)
     try:
         coord.run(args.duration)
     finally:

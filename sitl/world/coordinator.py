@@ -1,8 +1,8 @@
 """The world coordinator (`sitl world`): an embedded Zenoh router, the world clock and the
 membership of workers (from liveliness, so a killed worker is dropped when its session dies).
 
-Lockstep: the clock advances one control period only when every live worker reported that
-step done.  Real time: the clock is paced at speed_factor x wall time and nobody is waited for.
+Lockstep: the clock advances one step (sync_periods control periods) only when every live
+worker reported that step done; within a step each worker runs on its own.  Real time: the clock is paced at speed_factor x wall time and nobody is waited for.
 Every message from the bus is parsed by sitl.world.protocol first; refusals are answered (a
 join) or dropped (a done report), counted, and reported as a world event at most every
 REPORT_PERIOD_S ("Link world: rx ... bad ... ref ...").  The clock loop never dies: a step
@@ -37,15 +37,20 @@ class Coordinator:
 
     def __init__(self, world: str, listen: Sequence[str], *, lockstep: bool = True,
                  speed_factor: float = 1.0, control_dt_us: int = 4000,
-                 connect: Sequence[str] = (), say: Callable[[str], None] = print) -> None:
+                 sync_periods: int = pr.DEFAULT_SYNC_PERIODS, connect: Sequence[str] = (),
+                 say: Callable[[str], None] = print) -> None:
         self.world = keys.check_world_name(world)
         self.lockstep = lockstep
         self.speed_factor = speed_factor
         self.control_dt_us = control_dt_us
+        if not 1 <= sync_periods <= pr.MAX_STEP_US // control_dt_us:
+            raise ValueError(f"sync periods must be 1..{pr.MAX_STEP_US // control_dt_us} "
+                             f"(a step of at most {pr.MAX_STEP_US} us), got {sync_periods}")
+        self.step_us = sync_periods * control_dt_us
         self.say = say
         self.t_us = 0
         self.seq = 0
-        self.steps = 0
+        self.steps = 0   # control periods the world advanced
         self.members: dict[str, int] = {}        # worker -> world time it joined
         self.reached: dict[str, int] = {}        # worker -> last reported t_us
         self.ids = VehicleIds()                  # worker -> its vehicle instances
@@ -89,14 +94,14 @@ class Coordinator:
             return
         query.reply(query.key_expr, json.dumps({
             "worker": wid, "instance": first, "t_us": t_us, "control_dt_us": self.control_dt_us,
-            "mode": "lockstep" if self.lockstep else "real_time"}))
+            "step_us": self.step_us, "mode": "lockstep" if self.lockstep else "real_time"}))
 
     def _on_info(self, query: zenoh.Query) -> None:
         self.counters.count("rx")
         with self._cv:
             body = {"world": self.world, "t_us": self.t_us, "steps": self.steps,
                     "mode": "lockstep" if self.lockstep else "real_time",
-                    "control_dt_us": self.control_dt_us,
+                    "control_dt_us": self.control_dt_us, "step_us": self.step_us,
                     "workers": {w: {"vehicles": list(self.ids.of(w) or (0, 0)),
                                     "t_us": self.reached.get(w)} for w in self.members},
                     "inputs": {self.counters.name: self.counters.snapshot()}}
@@ -112,7 +117,7 @@ class Coordinator:
             with self._cv:
                 if wid not in self.members:
                     raise Refused(f"{wid[:32]!r} is not a worker of this world")
-                t_us = min(t_us, self.t_us + self.control_dt_us)
+                t_us = min(t_us, self.t_us + self.step_us)
                 self.reached[wid] = max(t_us, self.reached.get(wid, -1))
                 self._cv.notify_all()
         except Refused as exc:
@@ -167,7 +172,7 @@ class Coordinator:
 
     def _advance(self, wall0: float, t0: int) -> None:
         """One world step: wait for the workers (lockstep) or the wall clock (real time)."""
-        target = self.t_us + self.control_dt_us
+        target = self.t_us + self.step_us
         if self.lockstep:
             if not self._lockstep_step(target):
                 return
@@ -179,7 +184,7 @@ class Coordinator:
         with self._cv:
             self.t_us = target
             self.seq += 1
-            self.steps += 1
+            self.steps += self.step_us // self.control_dt_us
 
     def _report_counters(self) -> None:
         """A world event with the input counters when they changed (rate-limited)."""

@@ -1,7 +1,8 @@
 """Messages between the world coordinator and its workers (JSON on keys of keys.py), and their
 typed parsing: every message from the bus is checked here before it is used.
 
-    get  sitl/<W>/join?count=N;worker=ID -> {"worker", "instance", "t_us", "control_dt_us", "mode"}
+    get  sitl/<W>/join?count=N;worker=ID -> {"worker", "instance", "t_us", "control_dt_us",
+                                             "step_us", "mode"}
     put  sitl/<W>/clock/step             {"seq", "t_us"}: advance to t_us (absolute world time)
     put  sitl/<W>/clock/done/<worker>    {"seq", "t_us"}: this worker's vehicles are at t_us
     liveliness sitl/<W>/alive/worker/<worker>   while the worker runs
@@ -9,8 +10,10 @@ typed parsing: every message from the bus is checked here before it is used.
     get  sitl/<W>/info                   -> {"world", "t_us", "mode", "workers", "steps",
                                              "inputs": {"world": counters}}
 
-The world clock starts at 0 and steps by control_dt_us: step request `seq` always asks for
-t_us = (seq + 1) * control_dt_us.  A step that breaks this, a count outside 1..MAX_JOIN_COUNT,
+The world clock starts at 0 and steps by step_us, a whole number of control periods (the
+world's sync period: workers run that far on their own, so the world exchanges one step and
+one done message per sync period, not per control period): step request `seq` always asks
+for t_us = (seq + 1) * step_us.  A step that breaks this, a count outside 1..MAX_JOIN_COUNT,
 a worker id that is not one key chunk, an integer beyond its range, NaN, a bool for a number,
 a payload beyond MESSAGE_LIMITS: refused with the reason (`Refused`), counted by the caller.
 """
@@ -33,6 +36,11 @@ MESSAGE_LIMITS = JsonLimits(max_bytes=1024, max_depth=1)
 MAX_T_US = 2**62                 # world time (146 000 years)
 MAX_JOIN_COUNT = 255             # vehicles per worker (MAVLink system ids)
 MAX_CONTROL_DT_US = 1_000_000
+# a step of 5 control periods (20 ms at 250 Hz) is the period of the vehicles' default 50 Hz
+# state stream: the workers see each other's states as often as with a step per period, for
+# a fifth of the clock messages
+DEFAULT_SYNC_PERIODS = 5
+MAX_STEP_US = 1_000_000          # a sync period longer than this would stall the clients
 WORKER_ID = re.compile(r"[A-Za-z0-9_.-]{1,32}")   # one key chunk
 MODES = ("lockstep", "real_time")
 
@@ -54,12 +62,12 @@ def _step_fields(payload: bytes) -> Step:
     return Step(f.integer("seq", 0, MAX_T_US), f.integer("t_us", 0, MAX_T_US))
 
 
-def parse_step(payload: bytes, control_dt_us: int) -> Step:
-    """A step request from the coordinator: t_us = (seq + 1) * control_dt_us."""
+def parse_step(payload: bytes, step_us: int) -> Step:
+    """A step request from the coordinator: t_us = (seq + 1) * step_us."""
     step = _step_fields(payload)
-    if step.t_us != (step.seq + 1) * control_dt_us:
-        raise Refused(f"step {step.seq} is for t_us {(step.seq + 1) * control_dt_us}, not "
-                      f"{step.t_us} (period {control_dt_us} us)")
+    if step.t_us != (step.seq + 1) * step_us:
+        raise Refused(f"step {step.seq} is for t_us {(step.seq + 1) * step_us}, not "
+                      f"{step.t_us} (step {step_us} us)")
     return step
 
 
@@ -102,6 +110,7 @@ class Joined:
     instance: int          # first vehicle's instance (vehicle id = instance + 1)
     t_us: int
     control_dt_us: int
+    step_us: int           # the world's sync period: a whole number of control periods
     mode: str
 
 
@@ -111,8 +120,11 @@ def parse_joined(payload: bytes) -> Joined:
     f = Fields(body, "a join reply")
     if f.has("error"):
         raise Refused(str(f.text("error", max_chars=200)))
-    f.only(("worker", "instance", "t_us", "control_dt_us", "mode"))
+    f.only(("worker", "instance", "t_us", "control_dt_us", "step_us", "mode"))
+    control_dt_us = f.integer("control_dt_us", 1, MAX_CONTROL_DT_US)
+    step_us = f.integer("step_us", 1, MAX_STEP_US)
+    if step_us % control_dt_us:
+        raise Refused(f"step_us {step_us} is not a whole number of {control_dt_us} us periods")
     return Joined(worker_id(body.get("worker")), f.integer("instance", 0, 65534),
-                  f.integer("t_us", 0, MAX_T_US),
-                  f.integer("control_dt_us", 1, MAX_CONTROL_DT_US),
+                  f.integer("t_us", 0, MAX_T_US), control_dt_us, step_us,
                   f.text("mode", max_chars=16, choices=MODES))

@@ -1,10 +1,10 @@
 """A `sitl run` process as a worker of a world: it joins (gets its vehicle ids and the world
 clock), then steps its Simulation when the coordinator says so and reports when done.
 
-Step requests are parsed by sitl.world.protocol (t_us = (seq + 1) x the period) and, in a
-lockstep world once the worker runs, must lie within MAX_LEAD_US of the last one (the
-coordinator asks one period at a time): anything else is refused and counted (`counters`, in
-the vehicles' channel report), never obeyed.
+Step requests are parsed by sitl.world.protocol (t_us = (seq + 1) x the world's step, a
+whole number of control periods) and, in a lockstep world once the worker runs, must lie
+within MAX_LEAD_US of the last one (the coordinator asks one step at a time): anything else
+is refused and counted (`counters`, in the vehicles' channel report), never obeyed.
 """
 
 from __future__ import annotations
@@ -59,6 +59,7 @@ class WorkerClock:
         self.world, self.worker = world, joined.worker
         self.clock, self.engine, self.sim, self.inbox = clock, engine, sim, engine.inbox
         self.control_dt_us = joined.control_dt_us
+        self.step_us = joined.step_us
         self._started = False
         self._base = (0, 0)          # (world t_us, physics steps) when we started
         self._target_us = -1
@@ -79,7 +80,7 @@ class WorkerClock:
     def _on_step(self, sample: zenoh.Sample) -> None:
         self.counters.count("rx")
         try:
-            step = pr.parse_step(sample.payload.to_bytes(), self.control_dt_us)
+            step = pr.parse_step(sample.payload.to_bytes(), self.step_us)
             if self._lockstep and self._started and step.t_us > self._target_us + MAX_LEAD_US:
                 raise Refused(f"step to {step.t_us} us: beyond {MAX_LEAD_US} us ahead")
         except Refused as exc:
@@ -104,7 +105,7 @@ class WorkerClock:
         seq, t_us = msg
         sim = self.sim
         if not self._started:
-            self.engine.start_at(max(0, t_us - self.control_dt_us))
+            self.engine.start_at(max(0, t_us - self.step_us))
             self.clock.start(sim.t_us, sim.physics_steps)
             self._base = (sim.t_us, sim.physics_steps)
             self._started = True

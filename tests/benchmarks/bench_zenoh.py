@@ -1,8 +1,9 @@
 """Zenoh world bus benchmarks (`make bench`):
 
 - world_lockstep: a `sitl world` coordinator (in this process, embedded router) and 4 worker
-  processes (`sitl run --world --connect --count 4`) on loopback; world steps (control
-  periods, 4 ms) per wall second, measured over WALL_S once every worker is in.
+  processes (`sitl run --world --connect --count 4`) on loopback; control periods (4 ms) of
+  world time per wall second, measured over WALL_S once every worker is in; with one world
+  step per control period, and with the default sync period (a step of 5 periods).
 - states_1000: 1000 headless vehicles (sitl.api.Sim) with the state publisher at 50 Hz in
   this process, stepped as fast as they go; a subscriber in another process counts the state
   messages it receives per wall second (and the publisher's offered rate).
@@ -54,12 +55,12 @@ def _free_tcp_port() -> int:
     return port
 
 
-def world_lockstep(fig: Figures) -> None:
+def world_lockstep(fig: Figures, sync_periods: int) -> None:
     from sitl.testing.vehicle import free_udp_port_blocks
     from sitl.world.coordinator import Coordinator
 
     ep = f"tcp/127.0.0.1:{_free_tcp_port()}"
-    coord = Coordinator("benchw", [ep], say=lambda _t: None)
+    coord = Coordinator("benchw", [ep], sync_periods=sync_periods, say=lambda _t: None)
     threading.Thread(target=coord.run, daemon=True).start()
     api, api_local, gcs_local, gcs = free_udp_port_blocks(4, WORKERS * 4 + 1)
     procs = []
@@ -80,9 +81,14 @@ def world_lockstep(fig: Figures) -> None:
         s0, t0 = coord.steps, time.perf_counter()
         time.sleep(WALL_S)
         steps, wall = coord.steps - s0, time.perf_counter() - t0
-        fig.add("zenoh world lockstep steps/s (4 workers x 4 vehicles, loopback)",
-                steps / wall, "steps/s",
-                note=f"{steps / wall * coord.control_dt_us * 1e-6:.2f}x real time")
+        x = f"{steps / wall * coord.control_dt_us * 1e-6:.2f}x real time"
+        if sync_periods == 1:   # (the figure's name from before sync periods existed)
+            fig.add("zenoh world lockstep steps/s (4 workers x 4 vehicles, loopback)",
+                    steps / wall, "steps/s", note=f"one step per control period, {x}")
+        else:
+            fig.add(f"zenoh world lockstep, a step of {sync_periods} control periods (the "
+                    "default): control periods/s (4 workers x 4 vehicles, loopback)",
+                    steps / wall, "periods/s", target=2500.0, note=x)
     finally:
         for p in procs:
             p.send_signal(signal.SIGTERM)
@@ -135,7 +141,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", default="bench_zenoh.json", help="write the figures here")
     args = parser.parse_args(argv)
     fig = Figures("zenoh")
-    world_lockstep(fig)
+    from sitl.world.protocol import DEFAULT_SYNC_PERIODS
+
+    world_lockstep(fig, 1)
+    world_lockstep(fig, DEFAULT_SYNC_PERIODS)
     states_1000(fig)
     fig.write(args.json)
     return 0
