@@ -2,7 +2,8 @@
 membership of workers (from liveliness, so a killed worker is dropped when its session dies).
 
 Lockstep: the clock advances one step (sync_periods control periods) only when every live
-worker reported that step done; within a step each worker runs on its own.  Real time: the clock is paced at speed_factor x wall time and nobody is waited for.
+worker reported that step done; within a step each worker runs on its own.  Real time: the
+clock is paced at speed_factor x wall time and nobody is waited for.
 Every message from the bus is parsed by sitl.world.protocol first; refusals are answered (a
 join) or dropped (a done report), counted, and reported as a world event at most every
 REPORT_PERIOD_S ("Link world: rx ... bad ... ref ...").  The clock loop never dies: a step

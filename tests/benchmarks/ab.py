@@ -97,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     trees = {"A": args.other.resolve(), "B": ROOT}
     failed = 0
-    rows = ["| benchmark | figure | A | B | B vs A (> 1 better) |", "| --- | --- | --- | --- | --- |"]
+    rows = ["| benchmark | figure | A | B | B vs A (> 1 better) |",
+            "| --- | --- | --- | --- | --- |"]
     with tempfile.TemporaryDirectory(prefix="sitl-ab-") as tmp:
         for script in args.scripts.split(","):
             print(f"== {script}", flush=True)

@@ -42,7 +42,9 @@ class ModeTable(dict[FlightMode, NavMode]):
         nav = self[mode] = MODES[mode](self._ctx, mode)   # KeyError: not a registered mode
         return nav
 
-    def get(self, mode: FlightMode, default: NavMode | None = None) -> NavMode | None:  # type: ignore[override]
+    def get(self, mode: FlightMode,  # type: ignore[override]
+            default: NavMode | None = None) -> NavMode | None:
+        """The mode's NavMode (built now if needed), or default for an unregistered mode."""
         return self[mode] if mode in MODES else default
 
 

@@ -3,8 +3,9 @@
 Threads: the network thread calls ``receive`` (parse, count, queue on the engine's inbox) and
 ``heartbeat_floor`` (the services' wall-clock timers); the simulation thread calls ``handle``
 (a queued message to the services registered for its id), ``due`` / ``on_tick`` (streams),
-the ``tick_hooks`` services asked for (``ticking``) and ``notify`` (the vehicle's events).  Every send goes through
-one lock, so sequence numbers stay monotonic; nothing here ever blocks.
+the ``tick_hooks`` services asked for (``ticking``) and ``notify`` (the vehicle's events).
+Every send goes through one lock and one pending datagram (``queue``, ``flush``), so sequence
+numbers stay monotonic and packets leave in order; nothing here ever blocks.
 
 The link reaches the vehicle only through its VehiclePort; what each message means is up to
 the services (``sitl.links.mavlink.services``).
@@ -78,7 +79,9 @@ class MavlinkLink:
     def command_handler(self, command: int) -> CommandHandler | None:
         """The handler a service registered for MAV_CMD id `command` (None: nobody)."""
         owner = self._command_owners.get(command)
-        return None if owner is None else self.services[owner].commands[command]  # type: ignore[attr-defined]
+        if owner is None:
+            return None
+        return self.services[owner].commands[command]  # type: ignore[attr-defined]
 
     def _bind_entry_points(self) -> None:
         """The runtime's calls, bound straight to the service methods (no extra layer on the
