@@ -17,7 +17,7 @@ from sitl.links.mavlink.messages import LinkContext, LinkProfile
 from sitl.links.sandbox import FileLimits, Sandbox
 from sitl.links.tlog import TlogWriter
 from sitl.output.logfile import LogAlarm
-from sitl.output.ulog import SystemInfo, ULogRecorder, vehicle_dir
+from sitl.output.log_dirs import vehicle_dir
 from sitl.engine.build import (
     MAX_MAVLINK_SYSID, RunSettings, build_fleet, default_vehicle, fleet_members,
     warm_up_kernels,
@@ -164,6 +164,8 @@ def _attach_logs(runtime: Runtime, options: RunOptions, sysids: list[int],
     """A ULog per flight of each vehicle, and the alarm of tlogs that cannot be written."""
     sim, ports = runtime.sim, runtime.engine.ports
     if options.log_dir is not None:
+        from sitl.output.ulog import SystemInfo, ULogRecorder   # (only with --log)
+
         recorder = ULogRecorder(sim, ports, roots,
                                 [SystemInfo(s, px4.FLIGHT_SW_VERSION) for s in sysids],
                                 [px4.px4_motor_order(model.rotors) for model in sim.models],

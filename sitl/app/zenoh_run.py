@@ -33,7 +33,7 @@ def add_run_arguments(run: argparse.ArgumentParser, positive_float: Callable) ->
 
 def add_world_parser(sub: Any, positive_float: Callable) -> None:
     """`sitl world`: the coordinator of a distributed world."""
-    from sitl.world.protocol import DEFAULT_SYNC_PERIODS   # (no Zenoh import)
+    from sitl.world import DEFAULT_SYNC_PERIODS   # (a constant: nothing heavy imported)
 
     w = sub.add_parser("world", help="run a world coordinator (clock, membership, Zenoh "
                        "router) that `sitl run --world W --connect ...` workers join",

@@ -18,7 +18,6 @@ once and the flight goes on.
 from __future__ import annotations
 
 import datetime
-import os
 import platform
 import threading
 from collections.abc import Sequence
@@ -30,6 +29,7 @@ import numpy as np
 
 from sitl.autopilot.modes import Notice, Severity
 from sitl.autopilot.parameters import Parameters, ParamType
+from sitl.output import log_dirs
 from sitl.output import ulog_format as fmt
 from sitl.output.logfile import LogFile
 from sitl.output.ulog_topics import (
@@ -41,21 +41,6 @@ from sitl.output.ulog_topics import (
 if TYPE_CHECKING:
     from sitl.engine.port import VehiclePort
     from sitl.engine.simulation import Simulation
-
-_OPEN: set[Path] = set()          # logs being written now (log download lists, never erases)
-_OPEN_LOCK = threading.Lock()
-
-
-def log_files(root: Path) -> list[Path]:
-    """Every ULog under a vehicle's directory, oldest first (PX4's log/<date>/<time>.ulg)."""
-    return sorted((root / "log").glob("*/*.ulg"))
-
-
-def is_open(path: Path) -> bool:
-    """Is this log still being written?"""
-    with _OPEN_LOCK:
-        return path in _OPEN
-
 
 @dataclass(frozen=True)
 class SystemInfo:
@@ -122,8 +107,7 @@ class ULogWriter:
         head += [fmt.parameter(n, v, n in self._int) for n, v in self.params.items()]
         head += [fmt.add_subscription(k, t.name) for k, t in enumerate(TOPICS)]
         self.file.append(b"".join(head))
-        with _OPEN_LOCK:
-            _OPEN.add(path)
+        log_dirs.opened(path)
 
     def log(self, t_us: int, severity: int, text: str) -> None:
         """A logged string (a notice)."""
@@ -164,8 +148,7 @@ class ULogWriter:
 
     def close(self) -> None:
         self.file.close()
-        with _OPEN_LOCK:
-            _OPEN.discard(self.path)
+        log_dirs.closed(self.path)
 
 
 class ULogRecorder:
@@ -296,8 +279,3 @@ class ULogRecorder:
         """Close every open log (at shutdown)."""
         for k in range(len(self._writers)):
             self._stop(k)
-
-
-def vehicle_dir(log_dir: Path, sysid: int) -> Path:
-    """A vehicle's directory under the run's log directory (its ULogs go to <it>/log/)."""
-    return Path(os.fspath(log_dir)) / f"vehicle{sysid}"

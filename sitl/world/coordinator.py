@@ -26,6 +26,7 @@ from sitl.links.channels import REPORT_PERIOD_S, ChannelCounters
 from sitl.links.zenoh import keys
 from sitl.links.zenoh.callbacks import guarded
 from sitl.links.zenoh.session import open_session
+from sitl.world import DEFAULT_SYNC_PERIODS
 from sitl.world import protocol as pr
 from sitl.world.ids import VehicleIds
 
@@ -38,7 +39,7 @@ class Coordinator:
 
     def __init__(self, world: str, listen: Sequence[str], *, lockstep: bool = True,
                  speed_factor: float = 1.0, control_dt_us: int = 4000,
-                 sync_periods: int = pr.DEFAULT_SYNC_PERIODS, connect: Sequence[str] = (),
+                 sync_periods: int = DEFAULT_SYNC_PERIODS, connect: Sequence[str] = (),
                  say: Callable[[str], None] = print) -> None:
         self.world = keys.check_world_name(world)
         self.lockstep = lockstep

@@ -36,10 +36,6 @@ MESSAGE_LIMITS = JsonLimits(max_bytes=1024, max_depth=1)
 MAX_T_US = 2**62                 # world time (146 000 years)
 MAX_JOIN_COUNT = 255             # vehicles per worker (MAVLink system ids)
 MAX_CONTROL_DT_US = 1_000_000
-# a step of 5 control periods (20 ms at 250 Hz) is the period of the vehicles' default 50 Hz
-# state stream: the workers see each other's states as often as with a step per period, for
-# a fifth of the clock messages
-DEFAULT_SYNC_PERIODS = 5
 MAX_STEP_US = 1_000_000          # a sync period longer than this would stall the clients
 WORKER_ID = re.compile(r"[A-Za-z0-9_.-]{1,32}")   # one key chunk
 MODES = ("lockstep", "real_time")

@@ -141,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", default="bench_zenoh.json", help="write the figures here")
     args = parser.parse_args(argv)
     fig = Figures("zenoh")
-    from sitl.world.protocol import DEFAULT_SYNC_PERIODS
+    from sitl.world import DEFAULT_SYNC_PERIODS
 
     world_lockstep(fig, 1)
     world_lockstep(fig, DEFAULT_SYNC_PERIODS)

@@ -20,7 +20,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from sitl.autopilot.modes import CommandResult, Refusal
 from sitl.links.mavlink.services.base import SnapshotFn
-from sitl.output.ulog import is_open, log_files
+from sitl.output.log_dirs import is_open, log_files
 
 if TYPE_CHECKING:
     from sitl.links.mavlink.link import MavlinkLink
