@@ -8,8 +8,11 @@ import time
 
 import pytest
 
+from sitl.config.untrusted import Refused
 from sitl.engine.clock import ClockKind
-from sitl.engine.clock_control import UNLIMITED, ClockControl
+from sitl.engine.clock_control import (
+    UNLIMITED, ClockControl, ClockRequest, parse_request,
+)
 
 
 def test_run_until_after_pending_steps_does_not_add_them_again():
@@ -202,3 +205,122 @@ def test_refusals_name_the_request_and_run_time_adds_up_over_pauses():
     start = time.monotonic()
     assert not clock.wait_steps(10 ** 9, 0.3)
     assert 0.3 <= time.monotonic() - start < 2.0                # waited the whole timeout
+
+
+# -------------------------------------------------- a clock before and between simulations
+def test_a_new_clock_stands_at_zero_in_real_time_at_1x_with_1_ms_steps():
+    clock = ClockControl(ClockKind.REAL_TIME)
+    status = clock.status()
+    assert (status["t_us"], status["physics_steps"]) == (0, 0)
+    assert status["speed_factor"] == 1.0 and status["achieved_speed_factor"] == 0.0
+    assert ClockControl(ClockKind.FREE_RUN, physics_steps=7).status()["physics_steps"] == 7
+    lockstep = ClockControl(ClockKind.LOCKSTEP)
+    lockstep.start(0, 0)
+    assert lockstep.run_until(10_000_000) == 10_000             # 10 s of 1 ms steps
+
+
+def test_no_sim_time_run_means_an_achieved_factor_of_zero_also_after_a_mode_change():
+    clock = ClockControl(ClockKind.LOCKSTEP)
+    clock.start(0, 0)
+    assert clock.status()["achieved_speed_factor"] == 0.0       # running, but not one step
+    clock.step(5)
+    clock.advanced(5_000, 5)
+    assert clock.status()["achieved_speed_factor"] > 0.0
+    clock.set_mode(ClockKind.LOCKSTEP)
+    assert clock.status()["achieved_speed_factor"] == 0.0       # counted anew: nothing yet
+
+
+def test_lockstep_asked_again_starts_from_where_the_simulation_stands():
+    clock = ClockControl(ClockKind.LOCKSTEP)
+    clock.start(0, 0)
+    assert clock.step(100) == 100 and clock.allowance() == 100
+    clock.advanced(30_000, 30)
+    reply = clock.handle({"op": "mode", "mode": "lockstep"})
+    assert reply["ok"] and reply["physics_steps"] == 30
+    assert clock.allowance() == 0                               # the 70 steps left are dropped
+
+
+def test_sim_time_of_every_run_counts_in_the_achieved_factor_while_running():
+    clock = ClockControl(ClockKind.LOCKSTEP, physics_dt_us=1000)
+    with Loop(clock):
+        _ok(clock, {"op": "step", "n": 10})
+        _ok(clock, {"op": "pause"})
+        _ok(clock, {"op": "resume"})
+        _ok(clock, {"op": "step", "n": 10})
+        status = clock.status()                                 # running: a segment is open
+        sim_s = status["achieved_speed_factor"] * status["run_wall_s"]
+        assert sim_s == pytest.approx(0.020, rel=1e-9)          # both runs, not the last one
+
+
+def test_the_simulation_thread_idles_a_little_even_when_nobody_wakes_it():
+    # (while paused or out of lockstep steps the runtime keeps answering commands between
+    # idles: an idle that waited to be woken would stall them)
+    clock = ClockControl(ClockKind.LOCKSTEP)
+    clock.start(0, 0)
+    for _ in range(3):
+        clock.idle()
+    assert clock.allowance() == 0
+
+
+def test_a_pause_with_no_simulation_to_park_returns_after_its_timeout_and_holds():
+    clock = ClockControl(ClockKind.FREE_RUN)
+    clock.start(0, 0)
+    clock.pause()                                               # nobody idles: waits 1 s
+    assert clock.status()["paused"] is True and clock.allowance() == 0
+
+
+def test_a_pause_waits_for_the_chunk_in_flight_and_reports_its_end():
+    clock = ClockControl(ClockKind.FREE_RUN)
+    clock.start(0, 0)
+    assert clock.allowance() == UNLIMITED                       # a chunk starts
+
+    def finish_the_chunk() -> None:
+        while not clock.status()["paused"]:                     # the pause has begun
+            time.sleep(0.001)
+        time.sleep(0.05)                                        # the chunk takes a while
+        clock.advanced(10_000, 10)
+        while clock.allowance() == 0:
+            clock.idle()
+            if clock.status()["paused"] is False:
+                return
+
+    sim = threading.Thread(target=finish_the_chunk, daemon=True)
+    sim.start()
+    reply = clock.handle({"op": "pause"})
+    assert reply["paused"] is True and reply["t_us"] == 10_000   # the chunk's end
+    clock.resume()
+    sim.join(timeout=5.0)
+
+
+# ------------------------------------------------------------------- the request parser
+def _refused(obj) -> str:
+    with pytest.raises(Refused) as err:
+        parse_request(obj)
+    return str(err.value)
+
+
+def test_requests_parse_with_their_defaults_and_exact_values():
+    assert parse_request({"op": "step"}) == ClockRequest("step", n=1)
+    assert parse_request({"op": "step", "n": 0}) == ClockRequest("step", n=0)
+    assert parse_request({"op": "run_until", "t_s": 1.0}) == ClockRequest("run_until",
+                                                                          t_us=1_000_000)
+    assert parse_request({"op": "run_until", "t_us": 0}) == ClockRequest("run_until", t_us=0)
+    assert parse_request({"op": "mode", "mode": "free-run"}) == \
+        ClockRequest("mode", mode=ClockKind.FREE_RUN)
+    assert parse_request({"op": "status", "id": 3}) == ClockRequest("status")
+
+
+def test_every_request_refusal_says_what_is_wrong_word_for_word():
+    assert _refused([1]) == "a request must be a JSON object, got a list of 1"
+    assert _refused({"op": "pause", "n": 1}) == "a request has no key 'n' (keys: op, id)"
+    assert _refused({"op": "jump"}) == \
+        "unknown op 'jump'; ops: status, pause, resume, step, run_until, mode"
+    for both_or_none in ({"op": "run_until"}, {"op": "run_until", "t_s": 1.0, "t_us": 5}):
+        assert _refused(both_or_none) == \
+            "run_until needs t_s (number) or t_us (integer), one of them"
+    assert _refused({"op": "run_until", "t_s": -1}) == \
+        "t_s must be a finite number >= 0 and <= 9.0072e+09 s, got -1"
+    assert _refused({"op": "mode", "mode": "warp"}) == \
+        "mode must be one of free-run, real-time, lockstep; got 'warp'"
+    assert _refused({"op": "mode", "mode": "x" * 17}) == \
+        f"mode must be a string of at most 16 characters, got '{'x' * 17}'"
