@@ -109,3 +109,35 @@ def test_decode_refuses_by_size_encoding_depth_and_syntax():
 ])
 def test_the_reply_id_is_a_safe_integer_or_a_short_string(obj, rid):
     assert request_id(obj) == rid
+
+
+def test_decode_measures_the_depth_of_objects_and_arrays_past_their_contents():
+    limits = JsonLimits(max_bytes=100, max_depth=2)
+    assert _refusal(decode, '{"a": {"b": {"c": 1}}}', limits) == "nested deeper than 2 levels"
+    assert _refusal(decode, '{"a": [[1]]}', limits) == "nested deeper than 2 levels"
+    assert _refusal(decode, "[[1], [[2]]]", limits) == "nested deeper than 2 levels"
+    assert decode("[[1], [2], {}]", limits) == [[1], [2], {}]        # many brackets, depth 2
+    assert decode(b"\"" + b"y" * 98 + b"\"", limits) == "y" * 98         # exactly 100 bytes
+
+
+def test_decode_refuses_what_the_json_parser_cannot_nest_and_says_why_it_is_not_json():
+    deep = "[" * 50_000 + "]" * 50_000          # within a channel's own depth limit
+    assert _refusal(decode, deep, JsonLimits(max_bytes=10**6, max_depth=10**6)) == \
+        "nested deeper than 1000000 levels"
+    assert _refusal(decode, b"{oops", JsonLimits(max_bytes=20)) == \
+        "not JSON: Expecting property name enclosed in double quotes: line 1 co"
+
+
+def test_required_fields_are_refused_when_absent_and_units_shown_only_when_given():
+    f = Fields({"v": [1, 2, 3]}, "the thing")
+    assert _refusal(f.text, "name", max_chars=8) == "the thing needs name"
+    assert _refusal(f.numbers, "v", 3, 0.0, 2.5) == \
+        "v[2] must be a finite number >= 0 and <= 2.5, got 3"
+    assert _refusal(f.numbers, "w", 3, 0.0, 2.5) == "the thing needs w"
+
+
+def test_the_reply_id_edges_are_included_and_a_channel_may_allow_shorter_strings():
+    assert request_id({"id": -2 ** 53 - 1}) is None                 # just past the edge
+    assert request_id({"id": "x" * 64}) == "x" * 64                 # the longest string
+    assert request_id({"id": "y" * 8}, max_chars=7) is None
+    assert request_id({"id": "y" * 7}, max_chars=7) == "y" * 7
