@@ -20,6 +20,10 @@ from pymavlink import mavutil
 
 from conftest import Item, deg_e7, download, item_of, quiet, send_item, upload, wire
 from inprocess_vehicle import inprocess_vehicle
+from sitl.autopilot.commands import StartMission
+from sitl.autopilot.modes import CommandResult
+from sitl.links.mavlink.services.base import CommandArgs
+from sitl.links.mavlink.services.missions import MissionService, item_from_msg, msg_from_item
 
 M = mavutil.mavlink
 NAN = math.nan
@@ -291,3 +295,83 @@ def test_set_current_and_mission_start_commands(gcs):
                    3.0, mark)
     assert cur.seq == 2
     assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196.0).result == M.MAV_RESULT_ACCEPTED
+
+
+# ------------------------------------- the conversions and the service alone (no vehicle)
+INT32_MAX = 2**31 - 1
+
+
+class _Port:
+    """The vehicle port as the service sees it: records the commands, accepts each."""
+
+    def __init__(self) -> None:
+        self.commands: list[object] = []
+
+    def command(self, cmd: object) -> CommandResult:
+        self.commands.append(cmd)
+        return CommandResult.ok()
+
+
+class _Link:
+    """A link with nothing behind it: what the service sends is kept in `sent`."""
+
+    def __init__(self) -> None:
+        self.port = _Port()
+        self.sent: list[object] = []
+
+    def send(self, msg: object) -> None:
+        self.sent.append(msg)
+
+    def ticking(self, fn: object, on: bool = True) -> None:
+        pass
+
+    def refused(self) -> None:
+        pass
+
+
+def _float_item(lat_deg: float, lon_deg: float, mission_type: int = 1):
+    return M.MAVLink_mission_item_message(1, 1, 0, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_WAYPOINT,
+                                          0, 1, 0.0, 0.0, 0.0, NAN, lat_deg, lon_deg, 5.0,
+                                          mission_type)
+
+
+@pytest.mark.parametrize("v", [NAN, math.inf, -math.inf, 1e300, 360.5, -400.0])
+def test_a_float_coordinate_out_of_range_is_stored_as_int32_max_for_any_mission_type(v):
+    # (fence and rally items are stored without the mission checks: what is stored must
+    # still travel in MISSION_ITEM_INT's int32 fields)
+    item = item_from_msg(_float_item(v, v))
+    assert (item.x, item.y) == (INT32_MAX, INT32_MAX)
+    back = msg_from_item(item, (255, 190))
+    assert (back.x, back.y) == (INT32_MAX, INT32_MAX)
+    back.pack(M.MAVLink(None, 1, 1))                    # fits its int32 fields
+
+
+def test_an_item_sent_back_is_addressed_to_the_system_and_component_that_asked():
+    item = item_from_msg(_float_item(47.5, 8.5, mission_type=0))
+    back = msg_from_item(item, (255, 190))
+    assert (back.target_system, back.target_component) == (255, 190)
+    assert (back.x, back.y, back.z, back.mission_type) == (475_000_000, 85_000_000, 5.0, 0)
+
+
+def test_a_new_service_has_no_upload_and_ignores_a_stray_item():
+    link = _Link()
+    service = MissionService(link)
+    assert not service.busy
+    stray = M.MAVLink_mission_item_int_message(1, 1, 0, M.MAV_FRAME_GLOBAL,
+                                               M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, NAN,
+                                               0, 0, 10.0, 0)
+    stray._header = M.MAVLink_header(stray.id, srcSystem=255, srcComponent=190)
+    service.handle(stray)
+    assert link.sent == [] and not service.busy
+
+
+def test_mission_start_without_a_first_item_starts_from_item_0():
+    link = _Link()
+    service = MissionService(link)
+    start = service.commands[M.MAV_CMD_MISSION_START]
+    for first in (NAN, math.inf):                       # param1 not given
+        assert start(CommandArgs(None, [first, 0.0, 0.0, 0.0], None, None, 0.0, 0)) == \
+            M.MAV_RESULT_ACCEPTED
+    assert start(CommandArgs(None, [3.0, 0.0, 0.0, 0.0], None, None, 0.0, 0)) == \
+        M.MAV_RESULT_ACCEPTED
+    assert link.port.commands == [StartMission(0), StartMission(0), StartMission(3)]
