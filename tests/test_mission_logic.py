@@ -10,6 +10,7 @@ with its sim time from the vehicle's notice outbox.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -19,8 +20,9 @@ from flight_helpers import make_sim
 from sitl.autopilot import commands as cmd
 from sitl.autopilot import mission as ms
 from sitl.autopilot.mission import MissionItem, MissionState
-from sitl.autopilot.modes import FlightMode, Notice
+from sitl.autopilot.modes import FlightMode, Notice, Severity
 from sitl.autopilot.notices import MissionChanged, MissionReached
+from sitl.sensors.geo import geodetic_to_ned
 
 NAN = math.nan
 REL = ms.FRAME_GLOBAL_RELATIVE_ALT_INT
@@ -274,6 +276,72 @@ def test_unknown_commands_are_stepped_over_and_a_finished_mission_on_the_ground_
     f.until(lambda: not f.v.armed, 10.0, "disarmed after the landing")
 
 
+def _yaw_error_deg(f: Flight, toward_ne: tuple[float, float]) -> float:
+    """How far the vehicle's heading is from the bearing to a point, in degrees."""
+    pos = f.v.truth.pos_ned_m
+    bearing = math.atan2(toward_ne[1] - pos[1], toward_ne[0] - pos[0])
+    return abs(math.degrees(math.remainder(f.v.truth.euler_rad[2] - bearing, 2 * math.pi)))
+
+
+def _hold_at(f: Flight, seq: int) -> None:
+    f.until(lambda: seq in f.reached(), 40.0, f"item {seq} reached")
+
+
+def test_roi_items_set_keep_and_clear_the_point_faced_and_payload_items_are_said_once():
+    near_a, near_b, near_c = (0.0, 20.0), (16.0, 20.0), (26.0, 20.0)
+    # a point on the prime meridian (its longitude is 0: a point all the same), far west
+    far = tuple(float(v) for v in geodetic_to_ned(HOME[0], 0.0, HOME[2], *HOME)[:2])
+    items = _plan((ms.NAV_TAKEOFF, {}),
+                  (ms.DO_SET_ROI, dict(p1=ms.ROI_LOCATION, ne=near_a)),         # 1
+                  (ms.DO_SET_ROI_LOCATION, dict(z=0.0)),                        # 2 no point
+                  (ms.DO_SET_ROI, dict(p1=1, ne=near_b)),                       # 3 WPNEXT
+                  (ms.NAV_WAYPOINT, dict(ne=(6.0, 0.0), p1=2.0)),               # 4
+                  (2000, dict(z=0.0)),                                          # 5 camera
+                  (ms.DO_JUMP, dict(p1=5, p2=1, z=0.0)),                        # 6
+                  (ms.DO_SET_ROI_LOCATION, dict(z=0.0)),                        # 7 far
+                  (ms.NAV_WAYPOINT, dict(ne=(6.0, 0.5), p1=6.0)),               # 8
+                  (ms.DO_SET_ROI_LOCATION, dict(ne=near_b)),                    # 9
+                  (ms.NAV_WAYPOINT, dict(ne=(6.0, 1.0), p1=6.0)),               # 10
+                  (ms.DO_SET_ROI_NONE, dict(z=0.0)),                            # 11
+                  (ms.NAV_WAYPOINT, dict(ne=(16.0, 0.0), p1=1.0)),              # 12
+                  (ms.DO_SET_ROI, dict(p1=ms.ROI_LOCATION, ne=near_c)),         # 13
+                  (ms.NAV_WAYPOINT, dict(ne=(16.0, 0.5), p1=6.0)),              # 14
+                  (ms.DO_SET_ROI, dict(p1=ms.ROI_NONE, z=0.0)),                 # 15
+                  (ms.NAV_WAYPOINT, dict(ne=(26.0, 0.0), p1=1.0)))              # 16
+    items[7] = replace(items[7], x=round(HOME[0] * 1e7), y=0)
+    f = Flight(items)
+    f.start()
+    _hold_at(f, 4)
+    assert _yaw_error_deg(f, near_a) < 5.0       # item 1's point: 2 and 3 left it alone
+    _hold_at(f, 8)
+    assert _yaw_error_deg(f, far) < 5.0
+    for point, hold, cleared in ((near_b, 10, 12), (near_c, 14, 16)):
+        _hold_at(f, hold)
+        assert _yaw_error_deg(f, point) < 5.0
+        heading = f.v.truth.euler_rad[2]
+        _hold_at(f, cleared)                     # DO_SET_ROI_NONE, DO_SET_ROI's ROI_NONE
+        assert _yaw_error_deg(f, point) > 15.0   # the point is no longer faced:
+        assert abs(math.degrees(math.remainder(f.v.truth.euler_rad[2] - heading,
+                                               2 * math.pi))) < 5.0   # the heading is kept
+    assert f.reached() == [0, 1, 2, 3, 4, 5, 6, 5, 6, *range(7, 17)]
+    assert [e.severity for _, e in f.events if isinstance(e, Notice)
+            and e.text == "Item 5: IMAGE_START_CAPTURE skipped"] == [Severity.INFO]
+
+
+def test_items_that_take_no_time_all_run_in_the_control_period_the_one_before_ends():
+    instant = [(ms.DO_CHANGE_SPEED, dict(p1=1, p2=2.0, z=0.0)), (2000, dict(z=0.0)),
+               (ms.DO_SET_ROI_NONE, dict(z=0.0)), (ms.DO_CHANGE_SPEED, dict(p1=1, p2=3.0, z=0.0))]
+    f = Flight(_plan((ms.NAV_TAKEOFF, {}), *instant, (ms.NAV_WAYPOINT, dict(ne=(3.0, 0.0)))))
+    f.start()
+    period_us = f.sim.simulation.control_dt_us
+    reached: list[int] = []
+    while 0 not in reached:                     # one control period at a time
+        assert f.sim.t_s < 20.0, "the takeoff did not end"
+        f.sim.step(period_us // f.sim.simulation.physics_dt_us)
+        reached += [e.seq for e in f.reader.take() if isinstance(e, MissionReached)]
+    assert reached == [0, 1, 2, 3, 4]           # the takeoff and the four after it, at once
+
+
 @pytest.mark.parametrize("item,problem", [
     (_item(0, ms.NAV_WAYPOINT, ne=(1.0, 1.0)), None),
     (_item(0, ms.NAV_WAYPOINT, ne=(1.0, 1.0), frame=ms.FRAME_MISSION), "UNSUPPORTED_FRAME"),
@@ -311,6 +379,18 @@ def test_unknown_commands_are_stepped_over_and_a_finished_mission_on_the_ground_
     (_item(0, ms.DO_CHANGE_SPEED, z=math.inf), "INVALID_PARAM7"),
     (_item(0, ms.DO_CHANGE_SPEED, p4=-math.inf), "INVALID"),
     (_item(0, ms.DO_CHANGE_SPEED, p1=math.inf), "INVALID"),
+    (MissionItem(0, REL, ms.DO_SET_ROI_LOCATION, 0, 1, 0, 0, 0, 0, 900_000_001, 0, 0.0),
+     "INVALID_PARAM5_X"),
+    (MissionItem(0, REL, ms.DO_SET_ROI_LOCATION, 0, 1, 0, 0, 0, 0, -900_000_000,
+                 1_800_000_000, 0.0), None),                   # the edges: a point
+    (MissionItem(0, REL, ms.DO_SET_ROI_LOCATION, 0, 1, 0, 0, 0, 0, 1, -1_800_000_001, 0.0),
+     "INVALID_PARAM6_Y"),
+    (MissionItem(0, REL, ms.DO_SET_ROI, 0, 1, ms.ROI_LOCATION, 0, 0, 0, 1, 1_800_000_001,
+                 0.0), "INVALID_PARAM6_Y"),
+    (MissionItem(0, REL, ms.DO_SET_ROI, 0, 1, ms.ROI_LOCATION, 0, 0, 0, -900_000_001, 1,
+                 0.0), "INVALID_PARAM5_X"),
+    (MissionItem(0, REL, ms.DO_SET_ROI, 0, 1, ms.ROI_NONE, 0, 0, 0, 900_000_001, 1, 0.0),
+     None),                                                     # no point: not checked
 ])
 def test_validate_item_names_what_is_wrong(item, problem):
     assert ms.validate_item(item) == problem
