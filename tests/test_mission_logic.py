@@ -383,6 +383,10 @@ def test_items_that_take_no_time_all_run_in_the_control_period_the_one_before_en
      "INVALID_PARAM5_X"),
     (MissionItem(0, REL, ms.DO_SET_ROI_LOCATION, 0, 1, 0, 0, 0, 0, -900_000_000,
                  1_800_000_000, 0.0), None),                   # the edges: a point
+    (MissionItem(0, REL, ms.DO_SET_ROI_LOCATION, 0, 1, 0, 0, 0, 0, 900_000_000,
+                 -1_800_000_000, 0.0), None),
+    (MissionItem(0, REL, ms.DO_SET_ROI, 0, 1, ms.ROI_LOCATION, 0, 0, 0, *deg_e7(5.0, 5.0),
+                 0.0), None),
     (MissionItem(0, REL, ms.DO_SET_ROI_LOCATION, 0, 1, 0, 0, 0, 0, 1, -1_800_000_001, 0.0),
      "INVALID_PARAM6_Y"),
     (MissionItem(0, REL, ms.DO_SET_ROI, 0, 1, ms.ROI_LOCATION, 0, 0, 0, 1, 1_800_000_001,
