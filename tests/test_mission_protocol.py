@@ -14,14 +14,18 @@ import math
 import statistics
 import struct
 import time
+from types import SimpleNamespace
 
 import pytest
 from pymavlink import mavutil
 
 from conftest import Item, deg_e7, download, item_of, quiet, send_item, upload, wire
 from inprocess_vehicle import inprocess_vehicle
-from sitl.autopilot.commands import StartMission
-from sitl.autopilot.modes import CommandResult
+from sitl.autopilot import mission as ms
+from sitl.autopilot.commands import SetMissionCurrent, StartMission
+from sitl.autopilot.mission import MissionState
+from sitl.autopilot.modes import CommandResult, FlightMode
+from sitl.autopilot.notices import MISSION_CHANGED, MissionChanged, MissionReached
 from sitl.links.mavlink.services.base import CommandArgs
 from sitl.links.mavlink.services.missions import MissionService, item_from_msg, msg_from_item
 
@@ -302,31 +306,59 @@ INT32_MAX = 2**31 - 1
 
 
 class _Port:
-    """The vehicle port as the service sees it: records the commands, accepts each."""
+    """The vehicle port as the service sees it: a plan, the commands (each accepted) and
+    the events posted, recorded."""
 
     def __init__(self) -> None:
+        self.plan = ms.Plan()
         self.commands: list[object] = []
+        self.posted: list[object] = []
 
     def command(self, cmd: object) -> CommandResult:
         self.commands.append(cmd)
         return CommandResult.ok()
 
+    def set_plan(self, mission_type: int, items: list) -> None:
+        self.plan.set(mission_type, items)
+
+    def post(self, event: object) -> None:
+        self.posted.append(event)
+
 
 class _Link:
-    """A link with nothing behind it: what the service sends is kept in `sent`."""
+    """A link with nothing behind it: what the service sends is kept in `sent`, the tick
+    hooks it asked for in `hooks` (as MavlinkLink.ticking keeps them)."""
 
     def __init__(self) -> None:
         self.port = _Port()
-        self.sent: list[object] = []
+        self.sent: list = []
+        self.hooks: list = []
+        self.ctx = None
 
-    def send(self, msg: object) -> None:
+    def send(self, msg) -> None:
         self.sent.append(msg)
 
-    def ticking(self, fn: object, on: bool = True) -> None:
-        pass
+    def ticking(self, hook, on: bool = True) -> None:
+        self.hooks = [h for h in self.hooks if h != hook] + ([hook] if on else [])
 
     def refused(self) -> None:
         pass
+
+
+GCS = (255, 190)
+
+
+def _from(msg, peer: tuple[int, int] = GCS):
+    """msg as received from peer (system, component)."""
+    msg._header = M.MAVLink_header(msg.id, srcSystem=peer[0], srcComponent=peer[1])
+    return msg
+
+
+def _int_item(seq: int, z: float = 10.0, mission_type: int = 0,
+              command: int = M.MAV_CMD_NAV_WAYPOINT):
+    return M.MAVLink_mission_item_int_message(1, 1, seq, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                              command, 0, 1, 0, 0, 0, NAN,
+                                              *deg_e7(seq, 0.0), z, mission_type)
 
 
 def _float_item(lat_deg: float, lon_deg: float, mission_type: int = 1):
@@ -357,12 +389,65 @@ def test_a_new_service_has_no_upload_and_ignores_a_stray_item():
     link = _Link()
     service = MissionService(link)
     assert not service.busy
-    stray = M.MAVLink_mission_item_int_message(1, 1, 0, M.MAV_FRAME_GLOBAL,
-                                               M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, NAN,
-                                               0, 0, 10.0, 0)
-    stray._header = M.MAVLink_header(stray.id, srcSystem=255, srcComponent=190)
-    service.handle(stray)
+    service.handle(_from(_int_item(0)))
     assert link.sent == [] and not service.busy
+
+
+def test_an_upload_message_by_message_asks_at_once_and_keeps_to_its_peer():
+    link = _Link()
+    service = MissionService(link)
+    service.handle(_from(M.MAVLink_mission_count_message(1, 1, 2, 0)))
+    assert service.busy and link.hooks == [service.on_tick]
+    asked = link.sent.pop()                            # at once, not after the retry time
+    assert (asked.get_type(), asked.seq, asked.target_system, asked.target_component) == \
+        ("MISSION_REQUEST_INT", 0, *GCS)
+    service.handle(_from(_int_item(1)))                # out of order: item 0 asked again
+    assert [(m.get_type(), m.seq) for m in link.sent] == [("MISSION_REQUEST_INT", 0)]
+    link.sent.clear()
+    service.handle(_from(_int_item(0, z=99.0), (255, 191)))      # another peer's item 0
+    service.handle(_from(_int_item(0, z=98.0, mission_type=1)))  # another mission type's
+    assert link.sent == []
+    service.handle(_from(_int_item(0)))
+    service.handle(_from(_int_item(1)))
+    assert [(m.get_type(), m.seq if m.get_type() != "MISSION_ACK" else m.type)
+            for m in link.sent] == [("MISSION_REQUEST_INT", 1),
+                                    ("MISSION_ACK", M.MAV_MISSION_ACCEPTED)]
+    assert [(i.seq, i.z) for i in link.port.plan.items[0]] == [(0, 10.0), (1, 10.0)]
+    assert not service.busy and link.hooks == []      # done: no more ticks
+    link.sent.clear()
+    service.handle(_from(M.MAVLink_mission_request_list_message(1, 1, 0)))
+    count = link.sent.pop()
+    assert (count.count, count.target_system, count.target_component) == (2, *GCS)
+
+
+def test_fence_items_skip_the_checks_a_mission_item_must_pass():
+    link = _Link()
+    service = MissionService(link)
+    high = _int_item(0, z=2 * ms.MAX_ITEM_ALT_M, mission_type=1)   # a mission refuses it
+    service.handle(_from(M.MAVLink_mission_count_message(1, 1, 1, 1)))
+    service.handle(_from(high))
+    assert link.sent[-1].get_type() == "MISSION_ACK"
+    assert link.sent[-1].type == M.MAV_MISSION_ACCEPTED and len(link.port.plan.items[1]) == 1
+
+
+def test_set_current_is_answered_with_mission_current_and_events_become_messages():
+    link = _Link()
+    service = MissionService(link)
+    service.handle(_from(M.MAVLink_mission_set_current_message(1, 1, 2)))
+    assert link.port.commands == [SetMissionCurrent(2)]
+    assert link.port.posted == [MISSION_CHANGED]       # MISSION_CURRENT, even if refused
+    snapshot = SimpleNamespace(mission_seq=2, mission_total=3, mode=FlightMode.MISSION,
+                               mission_state=MissionState.ACTIVE)
+    for events, sent in (([MissionReached(1), MissionReached(2)],
+                          [("MISSION_ITEM_REACHED", 1), ("MISSION_ITEM_REACHED", 2),
+                           ("MISSION_CURRENT", 2)]),
+                         ([MissionReached(0)], [("MISSION_ITEM_REACHED", 0),
+                                                ("MISSION_CURRENT", 2)]),
+                         ([MissionChanged()], [("MISSION_CURRENT", 2)]),
+                         ([], [])):
+        link.sent.clear()
+        service.on_events(events, lambda: snapshot)
+        assert [(m.get_type(), m.seq) for m in link.sent] == sent, events
 
 
 def test_mission_start_without_a_first_item_starts_from_item_0():
