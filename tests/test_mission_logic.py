@@ -415,3 +415,20 @@ def test_item_ned_frames_and_defaults():
     plan = ms.Plan()
     plan.set(1, [rel])
     assert plan.items == {0: [], 1: [rel], 2: []} and plan.version == 1
+
+
+def test_rally_points_are_the_rally_items_with_a_position_in_range():
+    def rally(x: int, y: int, command: int = ms.NAV_RALLY_POINT) -> MissionItem:
+        return MissionItem(0, REL, command, 0, 1, 0, 0, 0, 0, x, y, 10.0, 2)
+
+    near = deg_e7(30.0, -40.0)
+    edges = [rally(900_000_000, 1_800_000_000), rally(-900_000_000, -1_800_000_000)]
+    refused = [rally(900_000_001, 0), rally(-900_000_001, 0), rally(1, 1_800_000_001),
+               rally(1, -1_800_000_001), rally(0, 0), rally(*near, command=ms.NAV_WAYPOINT)]
+    points = ms.rally_points([rally(*near), *refused, *edges, rally(near[0], 0),
+                              rally(0, near[1])], HOME)
+    assert np.allclose(points[0], (30.0, -40.0), atol=0.05)
+    expected = [geodetic_to_ned(lat, lon, HOME[2], *HOME)[:2]
+                for lat, lon in ((90.0, 180.0), (-90.0, -180.0), (near[0] * 1e-7, 0.0),
+                                 (0.0, near[1] * 1e-7))]
+    assert len(points) == 5 and np.allclose(points[1:], expected)
