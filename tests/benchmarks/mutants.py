@@ -8,10 +8,11 @@ Each module is mutated on its own, in a scratch copy of the project under .mutan
 vehicle, so a mutant takes a fraction of a second).  mutmut runs with one worker process
 (--max-children 1): the machine is shared.
 
-numba: the mutants run with NUMBA_DISABLE_JIT=1, where @njit is the identity, so the kernels
-run as the plain Python they are written in.  mutmut leaves decorated functions alone, so the
-copy of a module under mutation has its @njit lines taken out; with the JIT off that copy is
-the same program.
+numba: the mutants of a module with numba kernels run with NUMBA_DISABLE_JIT=1, where @njit is
+the identity, so the kernels run as the plain Python they are written in.  mutmut leaves
+decorated functions alone, so the copy of such a module has its @njit lines taken out; with
+the JIT off that copy is the same program.  A module without kernels keeps the JIT: the
+kernels its tests call (the physics of a flight) are not mutated, and run compiled.
 
 The table: mutants, killed, survived ("no tests" counted as survived: nothing ran them),
 timeout (counted as detected), kill rate = (killed + timeout) / mutants.  Every surviving
@@ -201,6 +202,70 @@ EQUIVALENT: dict[str, str] = {
         "a term of the twist's x or y (both 0) or of the swing's z (0): multiplied by zero",
     "sitl.engine.limits.x__limit_tilt__mutmut_104":
         "a term of the twist's x or y (both 0) or of the swing's z (0): multiplied by zero",
+    "sitl.config.untrusted.x__depth__mutmut_12":
+        "strings cut to 'XXXX' for '': the next pass drops every character but a bracket",
+    "sitl.config.untrusted.x__depth__mutmut_19":
+        "'XX[{XX' for '[{': only brackets are left to test, the X's never match one",
+    "sitl.config.untrusted.x_decode__mutmut_9":
+        "'UTF-8' for 'utf-8': the same codec (codec names ignore case)",
+    "sitl.config.untrusted.x_decode__mutmut_17":
+        ">= on the bracket count: the depth is never above the count, the scan decides alike",
+    "sitl.engine.clock_control.xǁClockControlǁ__init____mutmut_9":
+        "Pacer(None, .): the pacer only tests for FREE_RUN, and paces only in real time",
+    "sitl.engine.clock_control.xǁClockControlǁ__init____mutmut_15":
+        "_parked's first value: pause() sets it to False before it waits (its only reader)",
+    "sitl.engine.clock_control.xǁClockControlǁ__init____mutmut_16":
+        "_parked's first value: pause() sets it to False before it waits (its only reader)",
+    "sitl.engine.clock_control.xǁClockControlǁ__init____mutmut_25":
+        "_seg_sim_us is read only in an open segment, and opening one sets it",
+    "sitl.engine.clock_control.xǁClockControlǁallowance__mutmut_2":
+        "_parked: pause() sets it False, idle() True, before either waits; this store can "
+        "only move a pause's return to the next idle (10 ms), at the same sim time",
+    "sitl.engine.clock_control.xǁClockControlǁallowance__mutmut_3":
+        "_parked: pause() sets it False, idle() True, before either waits; this store can "
+        "only move a pause's return to the next idle (10 ms), at the same sim time",
+    "sitl.engine.clock_control.xǁClockControlǁallowance__mutmut_4":
+        "_parked: pause() sets it False, idle() True, before either waits; this store can "
+        "only move a pause's return to the next idle (10 ms), at the same sim time",
+    "sitl.engine.clock_control.xǁClockControlǁallowance__mutmut_5":
+        "_parked: pause() sets it False, idle() True, before either waits; this store can "
+        "only move a pause's return to the next idle (10 ms), at the same sim time",
+    "sitl.engine.clock_control.xǁClockControlǁpause__mutmut_4":
+        "None for False: the value is only ever read as a truth value",
+    "sitl.engine.clock_control.xǁClockControlǁset_mode__mutmut_17":
+        "Pacer(None, .): the pacer only tests for FREE_RUN, and paces only in real time",
+    "sitl.engine.clock_control.xǁClockControlǁallow_steps__mutmut_3":
+        "None for False: the value is only ever read as a truth value",
+    "sitl.engine.clock_control.xǁClockControlǁwait_steps__mutmut_6":
+        "left < 0 for <= 0: at exactly 0, wait(0) returns at once and the loop tests again "
+        "with a later clock: the same False",
+    "sitl.engine.clock_control.xǁClockControlǁhandle__mutmut_1":
+        "a default timeout of 61 s for 60 s: only a request that takes a minute of wall "
+        "time tells them apart",
+    "sitl.links.mavlink.services.missions.x_item_from_msg__mutmut_50":
+        "mission_type's default: every MISSION_ITEM(_INT) of the v2 dialect has the field",
+    "sitl.links.mavlink.services.missions.x_item_from_msg__mutmut_53":
+        "mission_type's default: every MISSION_ITEM(_INT) of the v2 dialect has the field",
+    "sitl.links.mavlink.services.missions.x_item_from_msg__mutmut_56":
+        "mission_type's default: every MISSION_ITEM(_INT) of the v2 dialect has the field",
+    "sitl.links.mavlink.services.missions.xǁMissionServiceǁ__init____mutmut_5":
+        "'' for None: done is only compared (==) with a tuple, unequal either way",
+    "sitl.links.mavlink.services.missions.xǁMissionServiceǁ_count__mutmut_1":
+        "'' for None: done is only compared (==) with a tuple, unequal either way",
+    "sitl.links.mavlink.services.missions.xǁMissionServiceǁ_count__mutmut_33":
+        "last_request's first value: _begin's first request sets it at once",
+    "sitl.links.mavlink.services.missions.xǁMissionServiceǁ_end__mutmut_3":
+        "None for False: the value is only ever read as a truth value",
+    "sitl.links.mavlink.services.missions.xǁMissionServiceǁon_tick__mutmut_5":
+        ">= for > on a wall-time interval: differs only at exactly 5 s of time.monotonic()",
+    "sitl.links.mavlink.services.missions.xǁMissionServiceǁon_tick__mutmut_13":
+        ">= for > on a wall-time interval: differs only at exactly 250 ms of time.monotonic()",
+    "sitl.links.mavlink.services.missions.xǁMissionServiceǁon_events__mutmut_8":
+        "None for the link context: mission_current() does not read it",
+    "sitl.autopilot.mission.x_validate_item__mutmut_16":
+        "the range checks skipped for other items: only at x = y = 0, which passes them",
+    "sitl.autopilot.mission.x_validate_item__mutmut_17":
+        "the range checks skipped for other items: only at x = y = 0, which passes them",
 }
 
 
@@ -217,6 +282,13 @@ def _config(module: Module) -> str:
             f"pytest_add_cli_args = {toml_list(args)}\n"
             f"pytest_add_cli_args_test_selection = {toml_list(module.tests)}\n"
             "use_git_change_detection = false\n")
+
+
+def has_kernels(module: Module) -> bool:
+    """Does a source of the module have numba kernels (@njit)?  Only then do its tests run
+    with the JIT off; otherwise the kernels it calls stay compiled (the flights of the mission
+    tests run six times faster so)."""
+    return any(NJIT_LINE.search((ROOT / src).read_text()) for src in module.sources)
 
 
 def prepare(name: str, module: Module) -> Path:
@@ -258,7 +330,9 @@ class Result:
 def run(name: str, module: Module) -> Result:
     """mutmut over one module, one worker; its results as mutmut reports them."""
     work = prepare(name, module)
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1", MAVLINK20="1", PYTHONHASHSEED="0")
+    env = dict(os.environ, MAVLINK20="1", PYTHONHASHSEED="0")
+    if has_kernels(module):
+        env["NUMBA_DISABLE_JIT"] = "1"
     log = work / "mutmut.log"
     t0 = time.monotonic()
     with log.open("w") as out:
