@@ -367,7 +367,8 @@ def _float_item(lat_deg: float, lon_deg: float, mission_type: int = 1):
                                           mission_type)
 
 
-@pytest.mark.parametrize("v", [NAN, math.inf, -math.inf, 1e300, 360.5, -400.0])
+@pytest.mark.parametrize("v", [NAN, math.inf, -math.inf, 1e300, 360.5, -400.0, 360.0, -300.0,
+                               214.7483648, -214.7483649])
 def test_a_float_coordinate_out_of_range_is_stored_as_int32_max_for_any_mission_type(v):
     # (fence and rally items are stored without the mission checks: what is stored must
     # still travel in MISSION_ITEM_INT's int32 fields)
@@ -376,6 +377,13 @@ def test_a_float_coordinate_out_of_range_is_stored_as_int32_max_for_any_mission_
     back = msg_from_item(item, (255, 190))
     assert (back.x, back.y) == (INT32_MAX, INT32_MAX)
     back.pack(M.MAVLink(None, 1, 1))                    # fits its int32 fields
+
+
+@pytest.mark.parametrize("v", [214.7483647, -214.7483647, 180.0, -90.0, 0.0])
+def test_a_float_coordinate_that_fits_int32_is_kept(v):
+    item = item_from_msg(_float_item(v, v))
+    assert item.x == item.y == int(round(v * 1e7))
+    msg_from_item(item, (255, 190)).pack(M.MAVLink(None, 1, 1))
 
 
 def test_an_item_sent_back_is_addressed_to_the_system_and_component_that_asked():

@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from sitl.links.mavlink.link import MavlinkLink
 
 RETRY_S = 0.25
+INT32_MAX = 2**31 - 1
 TIMEOUT_S = 5.0
 ACK_ERRORS = {
     "UNSUPPORTED_FRAME": mav.MAV_MISSION_UNSUPPORTED_FRAME,
@@ -53,12 +54,21 @@ class _Upload:
     last_request: float
 
 
+def _deg_e7(deg: float) -> int:
+    """Degrees as MISSION_ITEM_INT's int32 degE7; INT32_MAX for what does not fit."""
+    if not math.isfinite(deg):
+        return INT32_MAX
+    e7 = int(round(deg * 1e7))
+    return e7 if -INT32_MAX <= e7 <= INT32_MAX else INT32_MAX
+
+
 def item_from_msg(msg: mav.MAVLink_message) -> ms.MissionItem:
     """A stored item from MISSION_ITEM_INT (or the float MISSION_ITEM, converted to degE7)."""
     if msg.get_type() == "MISSION_ITEM":
-        # degrees as float: out of range (NaN, Inf, huge) becomes INT32_MAX, refused later
-        x, y = (int(round(v * 1e7)) if math.isfinite(v) and abs(v) <= 360 else 2**31 - 1
-                for v in (msg.x, msg.y))
+        # degrees as float: what MISSION_ITEM_INT's int32 cannot carry (NaN, Inf, beyond
+        # +-214.7483647 deg) becomes INT32_MAX, refused later as a mission item; a fence or
+        # rally item is stored unchecked and must still go back out in an int32
+        x, y = (_deg_e7(v) for v in (msg.x, msg.y))
     else:
         x, y = msg.x, msg.y
     return ms.MissionItem(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue,
