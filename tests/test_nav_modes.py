@@ -25,6 +25,16 @@ def _texts(v) -> list[str]:
     return [n.text for n in v.events()]
 
 
+def _in_stick_mode(mode: FlightMode, altitude_m: float, climb_s: float):
+    """(sim, vehicle 0) airborne at altitude_m, the sticks centred, switched to mode."""
+    sim = make_sim()
+    v = sim.vehicle(0)
+    take_off(sim, altitude_m, climb_s)
+    v.manual_control()
+    assert v.command(cmd.SetMode(mode)).accepted
+    return sim, v
+
+
 def _stick_flight(sim, seconds: float, **sticks: float) -> dict[str, np.ndarray]:
     """Fly with the sticks streaming at 25 Hz of sim time; per tick: t, true pos and vel."""
     v = sim.vehicle(0)
@@ -108,11 +118,7 @@ def test_stick_shaping_is_px4s():
 
 
 def test_position_mode_flies_the_sticks_holds_when_centred_and_climbs_on_throttle():
-    sim = make_sim()
-    v = sim.vehicle(0)
-    take_off(sim, 10.0, 6.0)
-    v.manual_control()
-    assert v.command(cmd.SetMode(FlightMode.POSCTL)).accepted
+    sim, v = _in_stick_mode(FlightMode.POSCTL, 10.0, 6.0)
     r = _stick_flight(sim, 10.0)                             # centred: hold
     assert np.max(np.linalg.norm(r["pos"] - r["pos"][0], axis=1)) < 0.1
     r = _stick_flight(sim, 6.0, pitch=1.0)                   # full forward, heading north
@@ -129,11 +135,7 @@ def test_position_mode_flies_the_sticks_holds_when_centred_and_climbs_on_throttl
 
 
 def test_altitude_mode_tilts_with_the_sticks_and_holds_only_the_altitude():
-    sim = make_sim()
-    v = sim.vehicle(0)
-    take_off(sim, 10.0, 6.0)
-    v.manual_control()
-    assert v.command(cmd.SetMode(FlightMode.ALTCTL)).accepted
+    sim, v = _in_stick_mode(FlightMode.ALTCTL, 10.0, 6.0)
     r = _stick_flight(sim, 2.0, pitch=1.0)
     accel = (r["vel"][-1, 0] - r["vel"][0, 0]) / (r["t"][-1] - r["t"][0])
     assert accel == pytest.approx(9.81 * math.tan(math.radians(35.0)), rel=0.15)
@@ -143,11 +145,7 @@ def test_altitude_mode_tilts_with_the_sticks_and_holds_only_the_altitude():
 
 
 def test_stabilized_and_acro_map_sticks_to_attitude_and_rates():
-    sim = make_sim()
-    v = sim.vehicle(0)
-    take_off(sim, 20.0, 8.0)
-    v.manual_control()
-    assert v.command(cmd.SetMode(FlightMode.STABILIZED)).accepted
+    sim, v = _in_stick_mode(FlightMode.STABILIZED, 20.0, 8.0)
     r = _stick_flight(sim, 2.0, roll=0.5)
     assert math.degrees(r["euler"][-1, 0]) == pytest.approx(0.5 * 35.0, abs=1.0)
     r = _stick_flight(sim, 2.0)                              # centred: level, hover thrust

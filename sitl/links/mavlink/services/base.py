@@ -22,6 +22,7 @@ from sitl.engine.snapshot import VehicleSnapshot
 if TYPE_CHECKING:
     from sitl.engine.port import VehiclePort
 
+INT32_MAX = 2**31 - 1   # an int32 degE7 field's "not given" (and what does not fit one)
 RESULT = {None: mav.MAV_RESULT_ACCEPTED,
           Refusal.TEMPORARILY_REJECTED: mav.MAV_RESULT_TEMPORARILY_REJECTED,
           Refusal.DENIED: mav.MAV_RESULT_DENIED, Refusal.UNSUPPORTED: mav.MAV_RESULT_UNSUPPORTED}

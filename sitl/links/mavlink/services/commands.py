@@ -13,14 +13,13 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mav
 
-from sitl.links.mavlink.services.base import CommandArgs, nan_to_none
+from sitl.links.mavlink.services.base import INT32_MAX, CommandArgs, nan_to_none
 
 if TYPE_CHECKING:
     from sitl.links.mavlink.link import MavlinkLink
 
 DUPLICATE_WINDOW_S = 3.0     # MAVSDK retries a command for about 2 s
 RECENT_MAX = 1024            # remembered commands for retry detection (oldest forgotten first)
-INT32_MAX = 2**31 - 1
 # requests for data: answered, and the data sent, every time (as PX4; MAVSDK asks for
 # AUTOPILOT_VERSION twice within 0.2 s with byte-identical commands)
 REQUESTS = frozenset({

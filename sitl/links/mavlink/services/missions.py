@@ -21,13 +21,12 @@ from sitl.autopilot.commands import SetMissionCurrent, StartMission
 from sitl.autopilot.modes import Notice, Severity
 from sitl.autopilot.notices import MISSION_CHANGED, Event, MissionChanged, MissionReached
 from sitl.links.mavlink.messages import mission_current
-from sitl.links.mavlink.services.base import CommandArgs, SnapshotFn, as_int, run
+from sitl.links.mavlink.services.base import INT32_MAX, CommandArgs, SnapshotFn, as_int, run
 
 if TYPE_CHECKING:
     from sitl.links.mavlink.link import MavlinkLink
 
 RETRY_S = 0.25
-INT32_MAX = 2**31 - 1
 TIMEOUT_S = 5.0
 ACK_ERRORS = {
     "UNSUPPORTED_FRAME": mav.MAV_MISSION_UNSUPPORTED_FRAME,
