@@ -9,7 +9,9 @@ alternately in one run compare.  Each tree runs its own scripts with its own int
 directory.  The table gives every figure both trees report (matched by name), the values of
 each tree in run order, and the ratio of the medians, oriented so that > 1 is better for B
 (figures with a "<=" target or in s, ms, us or MB are better lower).  A ratio below 0.95 is
-marked.  The exit code is the number of script runs that failed.
+marked.  Both trees' bytecode is written first (as an install has it), so that launch
+figures compare start-up, not compiling.  The exit code is the number of script runs that
+failed.
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ import subprocess
 import tempfile
 from pathlib import Path
 from typing import Any
+
+from benchlib import compile_bytecode
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
@@ -95,6 +99,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=2, help="A B B A blocks (default 2)")
     args = ap.parse_args(argv)
     trees = {"A": args.other.resolve(), "B": ROOT}
+    for tree in trees.values():
+        compile_bytecode(tree)
     failed = 0
     rows = ["| benchmark | figure | A | B | B vs A (> 1 better) |",
             "| --- | --- | --- | --- | --- |"]

@@ -4,7 +4,7 @@
   to a listening client in another process, as simulated time / wall time;
 - start-up, all from process launch: -> ready line on stdout, -> first HEARTBEAT datagram
   received on the API port, -> MAVSDK telemetry health_all_ok (MAVSDK listening before the
-  launch); SIGTERM -> exit.
+  launch); SIGTERM -> exit.  The package's bytecode is written first, as an install has it.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 from live_vehicle import free_udp_ports  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchlib import Figures  # noqa: E402
+from benchlib import Figures, compile_bytecode  # noqa: E402
 
 DRAIN = """
 import socket, sys, time, select
@@ -97,6 +97,7 @@ def startup() -> dict[str, float]:
     """Launch -> ready line, launch -> first HEARTBEAT datagram received on the API port (both
     from the same launch, the datagram timed by its own thread), SIGTERM -> exit; then, in a
     fresh process, launch -> MAVSDK health_all_ok with MAVSDK connected before the launch."""
+    compile_bytecode(ROOT)
     api, gcs, api_local, gcs_local = free_udp_ports(4)
     listen = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     listen.bind(("127.0.0.1", api))

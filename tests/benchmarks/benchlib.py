@@ -24,6 +24,16 @@ def machine_info() -> dict[str, Any]:
             "date": time.strftime("%Y-%m-%d %H:%M:%S %z")}
 
 
+def compile_bytecode(tree: Path) -> None:
+    """Write the bytecode of tree's sitl package, as pip does for an installed package, so that
+    launch figures time start-up and not Python compiling every module from source: an
+    editable install caches bytecode on first import, but not where PYTHONDONTWRITEBYTECODE
+    is set (as in some sandboxes and CI images); a .pyc written here is read either way."""
+    import compileall
+
+    compileall.compile_dir(str(tree / "sitl"), quiet=1)
+
+
 def fmt(value: float) -> str:
     """A figure, compactly: 3 significant digits, thousands separators, exponents past 1e5."""
     if value == 0 or 0.01 <= abs(value) < 1e5:

@@ -1,10 +1,11 @@
 """Which service of a link handles which message and command, and the services themselves.
 
 The tables depend only on the list of service factories, so they are built once (from the
-first link made with that list) and shared by every link that has it.  A service that
-keeps no hooks (no ``on_events`` / ``on_wall``, not one of the link's entry points) is built
-only when a message or command of its own first arrives, or when asked for by name: most
-links of a swarm never see a FOLLOW_TARGET, an FTP request or a motor test.
+first link made with that list, and the declarations of its ``Deferred`` services, which
+that link does not build) and shared by every link that has it.  A service that keeps no
+hooks (no ``on_events`` / ``on_wall``, not one of the link's entry points) is built only when
+a message or command of its own first arrives, or when asked for by name: most links of a
+swarm never see a FOLLOW_TARGET, an FTP request or a motor test.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mav
 
+from sitl.links.mavlink.services import Deferred
 from sitl.links.mavlink.services.base import Service, ServiceFactory
 
 if TYPE_CHECKING:
@@ -49,7 +51,10 @@ def target_fields(msg_id: int) -> tuple[str | None, str | None]:
     return system, component
 
 
-def _routes(services: Sequence[Service]) -> dict[int, Route]:
+Declared = Service | Deferred   # what the tables are learnt from
+
+
+def _routes(services: Sequence[Declared]) -> dict[int, Route]:
     table: dict[int, Route] = {}
     for service in services:
         for msg_id in service.messages:
@@ -58,7 +63,7 @@ def _routes(services: Sequence[Service]) -> dict[int, Route]:
     return table
 
 
-def _command_owners(services: Sequence[Service]) -> dict[int, str]:
+def _command_owners(services: Sequence[Declared]) -> dict[int, str]:
     table: dict[int, str] = {}
     for service in services:
         for command in getattr(service, "commands", {}):
@@ -69,7 +74,7 @@ def _command_owners(services: Sequence[Service]) -> dict[int, str]:
     return table
 
 
-def _is_eager(service: Service) -> bool:
+def _is_eager(service: Declared) -> bool:
     return service.name in ENTRY_POINTS or hasattr(service, "on_events") or \
         hasattr(service, "on_wall")
 
@@ -82,8 +87,8 @@ class LinkServices(dict[str, Service]):
         self._link = link
         key = tuple(factories)
         tables = _TABLES.get(key)
-        if tables is None:   # the first link with these services: build them all, learn
-            built = [make(link) for make in factories]
+        if tables is None:   # the first link with these services: build them, learn
+            built = [make if isinstance(make, Deferred) else make(link) for make in factories]
             names = [s.name for s in built]
             for name in names:
                 if names.count(name) > 1:
@@ -91,7 +96,7 @@ class LinkServices(dict[str, Service]):
             tables = _TABLES[key] = Tables(
                 _routes(built), _command_owners(built), dict(zip(names, factories)),
                 tuple(s.name for s in built if _is_eager(s)))
-            self.update(zip(names, built))
+            self.update((s.name, s) for s in built if not isinstance(s, Deferred))
         else:
             for name in tables.eager:
                 self[name] = tables.factories[name](link)

@@ -1,30 +1,54 @@
 """The MAVLink microservices of a link, one module each, and their registry.
 
-Every link builds one of each, in this order (``MavlinkLink(..., services=SERVICES)``); the
+Every link has one of each, in this order (``MavlinkLink(..., services=SERVICES)``); the
 order is also the order of what their hooks send within a tick.  A new service is one module
-here and one line below: see ``base.Service`` for what it provides.
+here and one line below: see ``base.Service`` for what it provides; one without hooks can be
+``Deferred`` (imported on first use).
 """
 
 from __future__ import annotations
 
+import importlib
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mav
+
 from sitl.links.mavlink.services.action import ActionService
-from sitl.links.mavlink.services.actuators import ActuatorTestService
 from sitl.links.mavlink.services.base import CommandArgs, Reply, Service, ServiceFactory
 from sitl.links.mavlink.services.commands import CommandService
-from sitl.links.mavlink.services.follow_target import FollowTargetService
-from sitl.links.mavlink.services.ftp import FtpService
 from sitl.links.mavlink.services.heartbeat import HeartbeatService
-from sitl.links.mavlink.services.logs import LogService
-from sitl.links.mavlink.services.manual_control import ManualControlService
 from sitl.links.mavlink.services.missions import MissionService
 from sitl.links.mavlink.services.offboard import OffboardService
 from sitl.links.mavlink.services.orbit import OrbitService
 from sitl.links.mavlink.services.params import ParamService
-from sitl.links.mavlink.services.roi import RoiService
 from sitl.links.mavlink.services.statustext import StatusTextService
 from sitl.links.mavlink.services.streams import StreamService
-from sitl.links.mavlink.services.timesync import TimesyncService
-from sitl.links.mavlink.services.tunes import TuneService
+
+
+@dataclass(frozen=True)
+class Deferred:
+    """A service whose module is imported when a link first needs it (its first message or
+    command): most runs never see a motor test or an FTP request, and a launch need not load
+    them.  Its name, messages and command ids are declared here so that the link's tables are
+    known without it (a test checks them against the service itself); such a service keeps
+    no hooks."""
+
+    module: str                        # under sitl.links.mavlink.services
+    cls: str
+    name: str
+    messages: tuple[int, ...] = ()
+    commands: tuple[int, ...] = ()
+
+    @property
+    def __name__(self) -> str:  # noqa: A003 - reads like the class it stands for
+        return self.cls
+
+    def __call__(self, link) -> Service:
+        module = importlib.import_module(f"{_PACKAGE}.{self.module}")
+        return getattr(module, self.cls)(link)
+
+
+_PACKAGE = __name__
 
 SERVICES: tuple[ServiceFactory, ...] = (
     HeartbeatService,     # HEARTBEAT in; out each sim second, with a 1 Hz wall floor
@@ -35,15 +59,29 @@ SERVICES: tuple[ServiceFactory, ...] = (
     ParamService,         # PARAM_*, MAV_CMD_PREFLIGHT_STORAGE
     MissionService,       # MISSION_* (mission, geofence, rally), mission start/current, events
     OffboardService,      # SET_POSITION_TARGET_* / SET_ATTITUDE_TARGET -> port.offboard
-    TimesyncService,      # TIMESYNC requests answered on sim time
-    TuneService,          # PLAY_TUNE accepted (nothing to play)
-    RoiService,           # DO_SET_ROI_LOCATION / _NONE / DO_SET_ROI -> face a point
-    ActuatorTestService,  # DO_MOTOR_TEST / ACTUATOR_TEST while disarmed
-    LogService,           # LOG_REQUEST_LIST / _DATA / _END, LOG_ERASE: the vehicle's ULogs
+    # TIMESYNC requests answered on sim time
+    Deferred("timesync", "TimesyncService", "timesync", (mav.MAVLINK_MSG_ID_TIMESYNC,)),
+    # PLAY_TUNE accepted (nothing to play)
+    Deferred("tunes", "TuneService", "tunes", (mav.MAVLINK_MSG_ID_PLAY_TUNE,)),
+    # DO_SET_ROI_LOCATION / _NONE / DO_SET_ROI -> face a point
+    Deferred("roi", "RoiService", "roi", commands=(
+        mav.MAV_CMD_DO_SET_ROI_LOCATION, mav.MAV_CMD_DO_SET_ROI_NONE, mav.MAV_CMD_DO_SET_ROI)),
+    # DO_MOTOR_TEST / ACTUATOR_TEST while disarmed
+    Deferred("actuators", "ActuatorTestService", "actuators",
+             commands=(mav.MAV_CMD_DO_MOTOR_TEST, mav.MAV_CMD_ACTUATOR_TEST)),
+    # LOG_REQUEST_LIST / _DATA / _END, LOG_ERASE: the vehicle's ULogs
+    Deferred("logs", "LogService", "logs", (
+        mav.MAVLINK_MSG_ID_LOG_REQUEST_LIST, mav.MAVLINK_MSG_ID_LOG_REQUEST_DATA,
+        mav.MAVLINK_MSG_ID_LOG_REQUEST_END, mav.MAVLINK_MSG_ID_LOG_ERASE)),
     OrbitService,         # MAV_CMD_DO_ORBIT, ORBIT_EXECUTION_STATUS while orbiting
-    ManualControlService,  # MANUAL_CONTROL -> port.manual_control (the stick modes)
-    FollowTargetService,  # FOLLOW_TARGET -> port.follow_target (Follow Target mode)
-    FtpService,           # FILE_TRANSFER_PROTOCOL over the vehicle's sandboxed file root
+    # MANUAL_CONTROL -> port.manual_control (the stick modes)
+    Deferred("manual_control", "ManualControlService", "manual_control",
+             (mav.MAVLINK_MSG_ID_MANUAL_CONTROL,)),
+    # FOLLOW_TARGET -> port.follow_target (Follow Target mode)
+    Deferred("follow_target", "FollowTargetService", "follow_target",
+             (mav.MAVLINK_MSG_ID_FOLLOW_TARGET,)),
+    # FILE_TRANSFER_PROTOCOL over the vehicle's sandboxed file root
+    Deferred("ftp", "FtpService", "ftp", (mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL,)),
 )
 
-__all__ = ["SERVICES", "CommandArgs", "Reply", "Service", "ServiceFactory"]
+__all__ = ["SERVICES", "CommandArgs", "Deferred", "Reply", "Service", "ServiceFactory"]
