@@ -39,10 +39,11 @@ def test_heartbeats_follow_sim_time_at_a_fast_clock(mavlink):
         beats, wall_s = _count_over(c, WINDOW_S)
         last = c.latest("SYSTEM_TIME")
         sim_s = (last.time_boot_ms - first.time_boot_ms) / 1e3
-        # one per second of sim time: as many as sim seconds passed (PX4 in lockstep) ...
-        assert len(beats) >= 0.9 * sim_s - 2, (len(beats), sim_s)
-        # ... so a client at 20x counts about 20 a wall second
-        assert len(beats) / wall_s >= 15.0, (len(beats), wall_s, sim_s)
+        # the clock ran fast (20x asked; a loaded machine keeps less): at >= 5x, beats on sim
+        # time (>= 5 a wall second) and on the 1 Hz wall floor (1 a wall second) differ
+        assert sim_s / wall_s >= 5.0, (sim_s, wall_s)
+        # one per second of sim time, as PX4 in lockstep: as many as sim seconds passed
+        assert 0.9 * sim_s - 2 <= len(beats) <= sim_s + 2, (len(beats), sim_s, wall_s)
 
 
 def test_heartbeats_keep_a_wall_clock_floor_at_a_slow_clock(mavlink):
