@@ -15,7 +15,7 @@ from mavsdk.asyncio.plugins.ftp import FtpAsync, FtpError, FtpResult
 from pymavlink import mavutil
 
 from async_helpers import connect_autopilot
-from ftp_client import FtpClient, decode, frame
+from ftp_client import FtpClient, decode
 from live_vehicle import live_vehicle
 from sitl.links.mavlink.services import ftp as F
 

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import os
 import time
-from pathlib import Path
 
 from live_vehicle import ROOT, live_vehicle
 
@@ -75,8 +74,6 @@ def test_plugin_flies_a_mission_and_reports_the_tlog_of_a_failure(pytester):
     result.stdout.fnmatch_lines(["*vehicle telemetry log (tlog): *vehicle1.tlog*"])
     line = next(ln for ln in result.outlines if "vehicle telemetry log (tlog):" in ln)
     path = line.split("(tlog): ")[1].strip()
-    import os
-
     assert os.path.getsize(path) > 1000      # the failing test's vehicle really logged
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mav
 
@@ -23,6 +24,9 @@ from sitl.links.mavlink.services.orbit import OrbitService
 from sitl.links.mavlink.services.params import ParamService
 from sitl.links.mavlink.services.statustext import StatusTextService
 from sitl.links.mavlink.services.streams import StreamService
+
+if TYPE_CHECKING:
+    from sitl.links.mavlink.link import MavlinkLink
 
 
 @dataclass(frozen=True)
@@ -43,7 +47,8 @@ class Deferred:
     def __name__(self) -> str:  # noqa: A003 - reads like the class it stands for
         return self.cls
 
-    def __call__(self, link) -> Service:
+    def __call__(self, link: "MavlinkLink") -> Service:
+        """Import the module (once: Python keeps it) and build the service for link."""
         module = importlib.import_module(f"{_PACKAGE}.{self.module}")
         return getattr(module, self.cls)(link)
 
