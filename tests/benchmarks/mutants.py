@@ -55,7 +55,7 @@ MODULES: dict[str, Module] = {
     "mission protocol": Module(("sitl/links/mavlink/services/missions.py",),
                                ("tests/test_mission_protocol.py",)),
     "mission executor": Module(("sitl/autopilot/mission_executor.py", "sitl/autopilot/mission.py"),
-                               ("tests/test_mission_logic.py",)),
+                               ("tests/test_mission_logic.py", "tests/test_mission_ticks.py")),
     "parameters": Module(("sitl/autopilot/parameters.py",),
                          ("tests/test_parameters.py", "tests/test_failsafe_decisions.py")),
     "input guard": Module(("sitl/engine/limits.py", "sitl/config/untrusted.py"),
@@ -242,12 +242,17 @@ EQUIVALENT: dict[str, str] = {
     "sitl.engine.clock_control.xǁClockControlǁhandle__mutmut_1":
         "a default timeout of 61 s for 60 s: only a request that takes a minute of wall "
         "time tells them apart",
-    "sitl.links.mavlink.services.missions.x_item_from_msg__mutmut_50":
+    "sitl.links.mavlink.services.missions.x_item_from_msg__mutmut_35":
         "mission_type's default: every MISSION_ITEM(_INT) of the v2 dialect has the field",
-    "sitl.links.mavlink.services.missions.x_item_from_msg__mutmut_53":
+    "sitl.links.mavlink.services.missions.x_item_from_msg__mutmut_38":
         "mission_type's default: every MISSION_ITEM(_INT) of the v2 dialect has the field",
-    "sitl.links.mavlink.services.missions.x_item_from_msg__mutmut_56":
+    "sitl.links.mavlink.services.missions.x_item_from_msg__mutmut_41":
         "mission_type's default: every MISSION_ITEM(_INT) of the v2 dialect has the field",
+    "sitl.links.mavlink.services.missions.x__deg_e7__mutmut_12":
+        "< INT32_MAX for <=: at exactly INT32_MAX the fallback is INT32_MAX, the same number",
+    "sitl.links.mavlink.services.missions.xǁMissionServiceǁhandle__mutmut_12":
+        "mission_type's default 1: of the MISSION_* messages handled only MISSION_SET_CURRENT "
+        "has no such field, and its branch does not read the type (1 passes the check as 0)",
     "sitl.links.mavlink.services.missions.xǁMissionServiceǁ__init____mutmut_5":
         "'' for None: done is only compared (==) with a tuple, unequal either way",
     "sitl.links.mavlink.services.missions.xǁMissionServiceǁ_count__mutmut_1":
@@ -262,6 +267,60 @@ EQUIVALENT: dict[str, str] = {
         ">= for > on a wall-time interval: differs only at exactly 250 ms of time.monotonic()",
     "sitl.links.mavlink.services.missions.xǁMissionServiceǁon_events__mutmut_8":
         "None for the link context: mission_current() does not read it",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁ__init____mutmut_10":
+        "_item_arrived_at_s's first value: the start of every item (tick) sets it to None "
+        "before _run_position_item reads it",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁ__init____mutmut_11":
+        "'' for None: _unlim_reached is only compared (!=) with an int seq, unequal either way",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁ__init____mutmut_12":
+        "None for False: the value is only ever read as a truth value (flying_from_ground's "
+        "'or' returns its bool operand)",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁ__init____mutmut_15":
+        "_land_phase's first value: landing() reads it only for a started NAV_LAND item, whose "
+        "start (_start_landing_item, the same tick) sets it",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁ__init____mutmut_16":
+        "_land_phase's first value: landing() reads it only for a started NAV_LAND item, whose "
+        "start (_start_landing_item, the same tick) sets it",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁ_advance__mutmut_7":
+        "'' for None: _unlim_reached is only compared (!=) with an int seq, unequal either way",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁ_run_instant_item__mutmut_31":
+        "a DO_JUMP count below 0 (for ever) decremented stays below 0, so never 0: it jumps "
+        "for ever alike",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁ_run_instant_item__mutmut_34":
+        "left >= 0 for > 0: left is never 0 there (left != 0 just before)",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁ_run_instant_item__mutmut_40":
+        "'' for None: _unlim_reached is only compared (!=) with an int seq, unequal either way",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁ_run_item__mutmut_14":
+        "True for False on an item that takes time: the loop runs the same started item again "
+        "(start False), which changes nothing, up to MAX_INSTANT_ITEMS times",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁ_run_position_item__mutmut_35":
+        "'or' in an assert that narrows types: neither is None there (the item's start set the "
+        "line, the autopilot sets est before any tick); with either None both versions raise",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁ_run_position_item__mutmut_71":
+        "True for False on an item that takes time: the loop runs the same started item again "
+        "(start False), which changes nothing, up to MAX_INSTANT_ITEMS times",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁ_run_position_item__mutmut_81":
+        "param1 >= 0 for > 0: a hold of 0 is a wait of 0.0 either way",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁ_run_position_item__mutmut_89":
+        "True for False on an item that takes time: the loop runs the same started item again "
+        "(start False), which changes nothing, up to MAX_INSTANT_ITEMS times",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁ_run_position_item__mutmut_92":
+        "True for False on an item that takes time: the loop runs the same started item again "
+        "(start False), which changes nothing, up to MAX_INSTANT_ITEMS times",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁcurrent_item__mutmut_9":
+        "seq <= len(items): _item_started is set only to a seq below len(items), and every "
+        "change of seq or of the items clears it",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁset_current__mutmut_8":
+        "'' for None: _unlim_reached is only compared (!=) with an int seq, unequal either way",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁset_items__mutmut_12":
+        "'' for None: _unlim_reached is only compared (!=) with an int seq, unequal either way",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁstart__mutmut_6":
+        "'' for None: _unlim_reached is only compared (!=) with an int seq, unequal either way",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁstart__mutmut_17":
+        "None for np.zeros(3): LineTrajectory takes no velocity as zero",
+    "sitl.autopilot.mission_executor.xǁMissionExecutorǁtick__mutmut_13":
+        "None for False: the value is only ever read as a truth value (flying_from_ground's "
+        "'or' returns its bool operand)",
     "sitl.autopilot.mission.x_validate_item__mutmut_16":
         "the range checks skipped for other items: only at x = y = 0, which passes them",
     "sitl.autopilot.mission.x_validate_item__mutmut_17":
