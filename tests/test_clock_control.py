@@ -250,6 +250,10 @@ def test_sim_time_of_every_run_counts_in_the_achieved_factor_while_running():
         status = clock.status()                                 # running: a segment is open
         sim_s = status["achieved_speed_factor"] * status["run_wall_s"]
         assert sim_s == pytest.approx(0.020, rel=1e-9)          # both runs, not the last one
+        _ok(clock, {"op": "pause"})                             # both segments closed now
+        status = clock.status()
+        sim_s = status["achieved_speed_factor"] * status["run_wall_s"]
+        assert sim_s == pytest.approx(0.020, rel=1e-9)
 
 
 def test_the_simulation_thread_idles_a_little_even_when_nobody_wakes_it():
