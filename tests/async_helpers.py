@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import asyncio
 
+# every MAVSDK a test made, destroyed when the test ends (conftest): one left to the garbage
+# collector is destroyed on whichever thread collects it, and MAVSDK's C++ core may abort there
+# (a test that failed half-way keeps its instance alive in the traceback)
+OPEN_MAVSDKS: list = []
+
 
 async def poll(predicate, timeout_s: float, period_s: float = 0.1):
     """Await predicate() every period_s until it is truthy (returned) or timeout_s passes."""
@@ -27,7 +32,14 @@ async def connect_autopilot(address: str, timeout_s: float = 10.0):
     from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 
     mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    OPEN_MAVSDKS.append(mavsdk)
     await mavsdk.add_any_connection(address)
     system = await mavsdk.first_autopilot(timeout_s=timeout_s)
     assert system is not None, f"no autopilot on {address}"
     return mavsdk, system
+
+
+def destroy_mavsdks() -> None:
+    """Destroy every MAVSDK made by connect_autopilot (idempotent), on the calling thread."""
+    while OPEN_MAVSDKS:
+        OPEN_MAVSDKS.pop().destroy()

@@ -382,6 +382,16 @@ def quiet(c: MavlinkClient, streams: Iterable[int] = BUSY_STREAMS) -> None:
             M.MAV_RESULT_ACCEPTED
 
 
+@pytest.fixture(autouse=True)
+def _mavsdk_destroyed() -> Iterator[None]:
+    """MAVSDK instances of the test destroyed at its end on this thread, never by the garbage
+    collector on a reader thread (async_helpers.OPEN_MAVSDKS)."""
+    yield
+    helpers = sys.modules.get("async_helpers")
+    if helpers is not None:
+        helpers.destroy_mavsdks()
+
+
 @pytest.fixture
 def mavlink() -> Iterator[Callable[..., MavlinkClient]]:
     """connect(address, **kw) for this test; every connection is closed afterwards."""

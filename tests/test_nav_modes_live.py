@@ -47,7 +47,7 @@ def _positions(c, since: int) -> tuple[np.ndarray, np.ndarray]:
     """(sim times, NED positions) of the LOCAL_POSITION_NED the GCS link received."""
     msgs = c.messages("LOCAL_POSITION_NED", since=since)
     return (np.array([m.time_boot_ms * 1e-3 for m in msgs]),
-            np.array([(m.x, m.y, m.z) for m in msgs]))
+            np.array([(m.x, m.y, m.z) for m in msgs], dtype=float).reshape(-1, 3))
 
 
 # --------------------------------------------------------------------------------- orbit
