@@ -244,7 +244,7 @@ class MissionExecutor:
             elif cmd == ms.NAV_DELAY:
                 arrived = True
             else:
-                arrived = float(np.linalg.norm(err[:2])) < radius and abs(err[2]) < 1.0
+                arrived = math.hypot(float(err[0]), float(err[1])) < radius and abs(err[2]) < 1.0
             if not arrived:
                 return False
             self._item_arrived_at_s = st.t_s

@@ -72,11 +72,11 @@ def _limit_tilt(q: np.ndarray, tilt_max_rad: float) -> np.ndarray | None:
     sx = x * tw - y * tz
     sy = y * tw + x * tz
     sz = z * tw - w * tz
-    angle = 2.0 * math.atan2(math.sqrt(sx * sx + sy * sy + sz * sz), abs(sw))
+    norm = math.sqrt(sx * sx + sy * sy + sz * sz)
+    angle = 2.0 * math.atan2(norm, abs(sw))
     if angle <= tilt_max_rad:
         return None
-    axis = np.array([sx, sy, sz]) * (1.0 if sw >= 0 else -1.0)
-    axis /= np.linalg.norm(axis)
+    axis = np.array([sx, sy, sz]) * (1.0 if sw >= 0 else -1.0) / norm
     half = 0.5 * tilt_max_rad
     s = np.array([math.cos(half), *(math.sin(half) * axis)])
     # q' = swing' * twist

@@ -74,5 +74,37 @@ def gyro_coefficients(rotors: tuple[Rotor, ...]) -> np.ndarray:
 
 
 def mixing_matrix(alloc: np.ndarray) -> np.ndarray:
-    """B (R, 4): rotor thrusts-squared-speeds for a wrench, the (pseudo-)inverse of A."""
-    return np.linalg.pinv(alloc)
+    """B (R, 4): rotor thrusts-squared-speeds for a wrench, the (pseudo-)inverse of A.
+
+    A layout of full row rank (every layout that can fly) gets A^T (A A^T)^-1 computed with
+    correctly rounded sums and a fixed order of operations, so its bits do not depend on the
+    machine: LAPACK's SVD (np.linalg.pinv) gives different last bits with each CPU's BLAS
+    kernels, and every closed-loop flight inherits them."""
+    a = [[float(v) for v in row] for row in np.asarray(alloc, dtype=float)]
+    rows, cols = len(a), len(a[0])
+    gram = [[math.fsum(a[i][k] * a[j][k] for k in range(cols)) for j in range(rows)]
+            for i in range(rows)]
+    inv = _inverse(gram)
+    if inv is None:   # rank-deficient: no flying layout is; the SVD's answer
+        return np.linalg.pinv(alloc)
+    return np.array([[math.fsum(a[i][k] * inv[i][j] for i in range(rows)) for j in range(rows)]
+                     for k in range(cols)])
+
+
+def _inverse(m: list[list[float]]) -> list[list[float]] | None:
+    """Gauss-Jordan inverse with partial pivoting (None when m is near singular)."""
+    n = len(m)
+    aug = [list(row) + [1.0 if i == j else 0.0 for j in range(n)] for i, row in enumerate(m)]
+    scale = max(abs(v) for row in m for v in row) or 1.0
+    for col in range(n):
+        pivot = max(range(col, n), key=lambda r: abs(aug[r][col]))
+        if abs(aug[pivot][col]) <= 1e-12 * scale:
+            return None
+        aug[col], aug[pivot] = aug[pivot], aug[col]
+        p = aug[col][col]
+        aug[col] = [v / p for v in aug[col]]
+        for r in range(n):
+            if r != col and aug[r][col] != 0.0:
+                f = aug[r][col]
+                aug[r] = [v - f * w for v, w in zip(aug[r], aug[col])]
+    return [row[n:] for row in aug]

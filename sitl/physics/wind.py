@@ -47,7 +47,7 @@ class WindModel:
         self.turbulence_ned_mps = np.zeros((n, 3))
         self.wind_ned_mps = np.tile(self.mean_ned_mps, (n, 1))
         self._rng = np.random.default_rng(np.random.SeedSequence([seed, 0x817D]))
-        speed = max(float(np.linalg.norm(self.mean_ned_mps)), 1.0)
+        speed = max(math.hypot(*self.mean_ned_mps.tolist()), 1.0)   # (not BLAS: exact bits)
         self.time_constant_s = cfg.turbulence_length / speed
         if cfg.turbulence > 0.0:  # start in the stationary distribution
             self.turbulence_ned_mps[:] = self._rng.normal(0.0, cfg.turbulence, (n, 3))

@@ -130,7 +130,7 @@ def decode_attitude(msg: mav.MAVLink_message) -> np.ndarray | str:
     rates = [float(msg.body_roll_rate), float(msg.body_pitch_rate), float(msg.body_yaw_rate)]
     if not mask & ATT_IGNORE_ATTITUDE:
         q = np.array(msg.q, dtype=float)
-        n = float(np.linalg.norm(q))
+        n = math.sqrt(float(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]))
         if not math.isfinite(n) or n < 1e-6:
             return "attitude quaternion not valid"
         row[SP_KIND] = SetpointKind.ATTITUDE
