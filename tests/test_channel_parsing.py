@@ -171,6 +171,24 @@ def test_world_clock_messages_parse_or_refuse(data, period_us):
         pr.parse_joined(data)
     except Refused as exc:
         _one_line(exc)
+    try:   # a world event, which a worker may show its vehicles as a STATUSTEXT
+        event = pr.parse_event(data)
+    except Refused as exc:
+        _one_line(exc)
+    else:
+        assert event.severity in pr.SEVERITIES and len(event.text) <= 200
+        assert 0 <= event.t_us <= pr.MAX_T_US
+
+
+def test_a_world_event_parses_or_is_refused_with_the_reason():
+    ok = pr.parse_event(b'{"t_us": 5, "severity": "WARNING", "text": "worker p1 left"}')
+    assert ok == pr.WorldEvent(5, "WARNING", "worker p1 left")
+    for bad, why in ((b'{"t_us": 5, "severity": "LOUD", "text": "x"}', "severity"),
+                     (b'{"t_us": 5, "severity": "INFO", "text": 7}', "text"),
+                     (b'{"t_us": 5, "severity": "INFO", "text": "x", "more": 1}', "no key"),
+                     (b'{"t_us": -1, "severity": "INFO", "text": "x"}', "t_us")):
+        with pytest.raises(Refused, match=why):
+            pr.parse_event(bad)
 
 
 def test_a_world_step_spans_its_sync_period():

@@ -76,6 +76,12 @@ def _add_run_parser(sub) -> None:
     run.add_argument("--count", type=_positive_int, metavar="N",
                      help="fly N vehicles (instances I..I+N-1, spread on a 3 m grid); default: "
                      "the scenario's [[vehicles]], or 1")
+    run.add_argument("--processes", type=_positive_int, default=1, metavar="P",
+                     help="share the vehicles out over P worker processes under one world "
+                     "clock (both cores for a swarm; same ids, ports and ready lines)")
+    # a worker of a sharded run: vehicles A..B-1 of the fleet, joining under a given id
+    run.add_argument("--shard", type=_shard, help=argparse.SUPPRESS)
+    run.add_argument("--worker-id", help=argparse.SUPPRESS)
     run.add_argument("--speed-factor", type=_speed_factor, metavar="X",
                      help="run at X times real time (default: $PX4_SIM_SPEED_FACTOR if set, "
                      "else 1.0)")
@@ -163,6 +169,13 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _shard(text: str) -> tuple[int, int]:
+    a, _, b = text.partition(":")
+    if not (a.isdigit() and b.isdigit() and int(a) < int(b)):
+        raise argparse.ArgumentTypeError(f"expected A:B with A < B, got {text!r}")
+    return int(a), int(b)
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -187,6 +200,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     parser = _build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)   # (a sharded run passes it on)
     run = {"simulate": commands.cmd_simulate, "plot": commands.cmd_plot,
            "params": commands.cmd_params, "check-config": commands.cmd_check_config,
            "run": lambda a: cmd_run(a, parser, MIN_SPEED_FACTOR),

@@ -18,6 +18,7 @@ if TYPE_CHECKING:
     from sitl.links.mavlink.boot import BootBeacon
 
 DEFAULT_SPEED_FACTOR = 1.0
+SHARD_READY = "sitl: shard ready"
 
 
 class RunError(Exception):
@@ -27,8 +28,15 @@ class RunError(Exception):
 def _boot_instances(args: argparse.Namespace) -> list[int]:
     """The instances `sitl run` will fly, guessed cheaply (stdlib only) for the boot beacon;
     [] when unsure (the real loader then reports any problem)."""
-    if args.instance < 0 or args.connect:   # a world worker learns its instances later
-        return []
+    if args.instance < 0 or (args.connect and args.shard is None):
+        return []   # a world worker learns its instances later (a shard knows them)
+    if args.shard is not None:
+        a, b = args.shard
+        return _fleet_instances(args)[a:b]
+    return _fleet_instances(args)
+
+
+def _fleet_instances(args: argparse.Namespace) -> list[int]:
     if args.config:
         import tomllib
 
@@ -69,6 +77,14 @@ def cmd_run(args: argparse.Namespace, parser: argparse.ArgumentParser,
         _apply_px4_env(args, os.environ, min_speed_factor)
     except px4_env.EnvError as exc:
         parser.error(str(exc))
+    if args.processes > 1:
+        from sitl.app import shards
+
+        try:
+            return shards.run_sharded(args, lambda: _check(args, parser))
+        except RunError as exc:
+            print(f"sitl: error: {exc}", file=sys.stderr)
+            return 2
     beacon = _boot_beacon(args)   # first: a booting HEARTBEAT within ~0.1 s of launch
     try:
         return _run(args, parser, beacon)
@@ -136,8 +152,9 @@ def _build(args: argparse.Namespace, scenario, links, signing_key,
     from sitl.links.sandbox import FileLimits
     from sitl.links.mavlink.endpoints import EndpointError
 
+    world_instance = zen is not None and zen.instance is not None and args.shard is None
     options = RunOptions(
-        instance=args.instance if zen is None or zen.instance is None else zen.instance,
+        instance=zen.instance if world_instance else args.instance, shard=args.shard,
         count=args.count, speed_factor=args.speed_factor, free_run=args.free_run,
         lockstep=args.lockstep or (zen is not None and zen.lockstep), home=args.home,
         extra_links=links,
@@ -232,6 +249,8 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser,
         signal.signal(sig, lambda *_: runtime.stop())
     for line in lines:
         print(line, flush=True)
+    if args.shard is not None:
+        print(SHARD_READY, flush=True)   # (the sharded run prints our lines in order)
     try:
         runtime.run()
     finally:

@@ -60,6 +60,7 @@ class RunOptions:
     tlog_wall_time: bool = False      # .tlog stamps: wall clock (default: epoch + sim time)
     ftp_root: Path | None = None      # MAVLink FTP's root (default: the vehicle's log folder)
     ftp_limits: FileLimits = FileLimits()
+    shard: tuple[int, int] | None = None   # fly only members a..b-1 of the fleet
 
 
 def _clock_kind(options: RunOptions) -> ClockKind:
@@ -90,6 +91,8 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
         return UdpEndpoint(local, [remote], beacon.take(local) if beacon else None)
 
     members = fleet_members(scenario, options.count, options.instance)
+    if options.shard is not None:   # (checked by the sharded run that made us)
+        members = members[options.shard[0]:options.shard[1]]
     too_high = [m.instance for m in members if m.sysid > MAX_MAVLINK_SYSID]
     if too_high:
         raise ValueError(f"MAVLink system ids go up to {MAX_MAVLINK_SYSID}: instance "

@@ -85,6 +85,12 @@ def cmd_world(args: argparse.Namespace) -> int:
     return 0
 
 
+def _shard_count(args: argparse.Namespace) -> int:
+    """The vehicles this process flies: its shard of a sharded run, else --count."""
+    shard = getattr(args, "shard", None)
+    return shard[1] - shard[0] if shard else args.count or 1
+
+
 def wanted(args: argparse.Namespace) -> bool:
     return bool(args.zenoh or args.zenoh_connect or args.connect)
 
@@ -106,7 +112,8 @@ class ZenohRun:
             from sitl.world.worker import join
 
             try:
-                self.joined = join(self.session, self.world, args.count or 1)
+                self.joined = join(self.session, self.world, _shard_count(args),
+                                   worker=getattr(args, "worker_id", None))
             except ValueError:
                 self.session.close()
                 raise
@@ -118,9 +125,28 @@ class ZenohRun:
                                         args.zenoh_multicast)
         self.bus = None
         self.worker = None
+        # a worker of a sharded run takes only the clock from the bus, unless the user asked
+        # for the vehicles on Zenoh (publishing every state costs each worker ~10 %)
+        self.publish = getattr(args, "shard", None) is None or bool(args.zenoh or
+                                                                    args.zenoh_connect)
 
     def attach(self, runtime, rate_hz: float) -> list[str]:
         """Publish the runtime's vehicles; a worker also takes its clock from the world."""
+        lines = self._publish(runtime, rate_hz) if self.publish else []
+        if self.joined is not None:
+            from sitl.world.worker import WorkerClock
+
+            from sitl.engine.loop import HookOrder
+
+            self.worker = WorkerClock(self.session, self.world, self.joined, runtime.clock,
+                                      runtime.engine, say=runtime.announcer.say)
+            runtime.add_tick_hook(self.worker.on_tick, HookOrder.WORLD)
+            runtime.channels.add(self.worker.counters)
+            lines.append(f"sitl: worker {self.joined.worker} of world {self.world} "
+                         f"({self.joined.mode}, joined at t = {self.joined.t_us * 1e-6:.3f} s)")
+        return lines
+
+    def _publish(self, runtime, rate_hz: float) -> list[str]:
         from sitl.links.zenoh.bus import VehicleBus
 
         ids = [i + 1 for i in runtime.instances]
@@ -129,21 +155,9 @@ class ZenohRun:
         runtime.channels.add(self.bus.counters)   # in the vehicles' channel report
         self.bus.inputs = runtime.channels.channels   # (and in `get .../info`, all of them)
         runtime.world = self.bus.world_view   # other vehicles' states, by id
-        lines = [f"sitl: zenoh world {self.world}: vehicles {ids[0]}..{ids[-1]} on "
-                 f"sitl/{self.world}/vehicle/<id>/state at "
-                 f"{1e6 / (self.bus.states.every_steps * runtime.sim.physics_dt_us):g} Hz"]
-        if self.joined is not None:
-            from sitl.world.worker import WorkerClock
-
-            from sitl.engine.loop import HookOrder
-
-            self.worker = WorkerClock(self.session, self.world, self.joined, runtime.clock,
-                                      runtime.engine)
-            runtime.add_tick_hook(self.worker.on_tick, HookOrder.WORLD)
-            runtime.channels.add(self.worker.counters)
-            lines.append(f"sitl: worker {self.joined.worker} of world {self.world} "
-                         f"({self.joined.mode}, joined at t = {self.joined.t_us * 1e-6:.3f} s)")
-        return lines
+        return [f"sitl: zenoh world {self.world}: vehicles {ids[0]}..{ids[-1]} on "
+                f"sitl/{self.world}/vehicle/<id>/state at "
+                f"{1e6 / (self.bus.states.every_steps * runtime.sim.physics_dt_us):g} Hz"]
 
     def close(self) -> None:
         if self.worker is not None:

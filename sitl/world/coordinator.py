@@ -40,7 +40,7 @@ class Coordinator:
     def __init__(self, world: str, listen: Sequence[str], *, lockstep: bool = True,
                  speed_factor: float = 1.0, control_dt_us: int = 4000,
                  sync_periods: int = DEFAULT_SYNC_PERIODS, connect: Sequence[str] = (),
-                 say: Callable[[str], None] = print) -> None:
+                 say: Callable[[str], None] = print, wait_for: int = 1) -> None:
         self.world = keys.check_world_name(world)
         self.lockstep = lockstep
         self.speed_factor = speed_factor
@@ -50,6 +50,7 @@ class Coordinator:
                              f"(a step of at most {pr.MAX_STEP_US} us), got {sync_periods}")
         self.step_us = sync_periods * control_dt_us
         self.say = say
+        self.wait_for = wait_for   # workers to wait for before the first step
         self.t_us = 0
         self.seq = 0
         self.steps = 0   # control periods the world advanced
@@ -78,6 +79,12 @@ class Coordinator:
                                               history=True),
         ]
 
+    def assign(self, worker: str, first: int, count: int) -> None:
+        """Set aside instances first.. for a worker that will join under this id (Refused
+        when they are not free)."""
+        with self._cv:
+            self.ids.assign(pr.worker_id(worker), first, count)
+
     # --------------------------------------------------------------------- Zenoh threads
     def _on_join(self, query: zenoh.Query) -> None:
         self.counters.count("rx")
@@ -88,7 +95,9 @@ class Coordinator:
                 wid = req.worker
                 if wid is None:
                     wid, self._auto_worker = f"w{self._auto_worker}", self._auto_worker + 1
-                first = self.ids.reserve(wid, req.count)   # never reused once flown
+                first = self.ids.assigned(wid, req.count)   # set aside by assign()
+                if first is None:
+                    first = self.ids.reserve(wid, req.count)   # never reused once flown
                 t_us = self.t_us
         except Refused as exc:
             self.counters.refused(exc)
@@ -158,6 +167,9 @@ class Coordinator:
     def run(self, duration_s: float | None = None) -> None:
         """Advance the world clock until stop() (or duration_s of world time)."""
         end_us = None if duration_s is None else int(round(duration_s * 1e6))
+        with self._cv:   # (a sharded run's workers all fly from t = 0)
+            while len(self.members) < self.wait_for and not self._stop.is_set():
+                self._cv.wait(WAIT_S)
         wall0, t0 = time.perf_counter(), self.t_us
         while not self._stop.is_set() and (end_us is None or self.t_us < end_us):
             try:

@@ -40,6 +40,23 @@ class VehicleIds:
         self._pending[worker] = (first, count)
         return first
 
+    def assign(self, worker: str, first: int, count: int) -> None:
+        """Set aside instances first..first+count-1 for a worker that joins later under this
+        id (a sharded `sitl run` places its own workers); they are taken from the free ones."""
+        if worker in self._pending or worker in self._confirmed:
+            raise Refused(f"worker id {worker!r} is already in this world")
+        if first < self._next or first + count > self.max_instances:
+            raise Refused(f"vehicle ids {first + 1}..{first + count} are not free")
+        if first > self._next:
+            self._release((self._next, first - self._next))
+        self._next = first + count
+        self._pending[worker] = (first, count)
+
+    def assigned(self, worker: str, count: int) -> int | None:
+        """The first instance set aside for worker, if it was, for count vehicles."""
+        rng = self._pending.get(worker)
+        return rng[0] if rng is not None and rng[1] == count else None
+
     def _take(self, count: int) -> int:
         for k, (start, n) in enumerate(self._free):
             if n >= count:

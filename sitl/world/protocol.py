@@ -124,3 +124,22 @@ def parse_joined(payload: bytes) -> Joined:
     return Joined(worker_id(body.get("worker")), f.integer("instance", 0, 65534),
                   f.integer("t_us", 0, MAX_T_US), control_dt_us, step_us,
                   f.text("mode", max_chars=16, choices=MODES))
+
+
+SEVERITIES = ("INFO", "NOTICE", "WARNING")
+EVENT_LIMITS = JsonLimits(max_bytes=1024, max_depth=1)
+
+
+@dataclass(frozen=True)
+class WorldEvent:
+    t_us: int
+    severity: str
+    text: str
+
+
+def parse_event(payload: bytes) -> WorldEvent:
+    """A world event (membership changes, input counters) as the coordinator publishes it."""
+    f = Fields(decode(payload, EVENT_LIMITS), "a world event").only(("t_us", "severity", "text"))
+    return WorldEvent(f.integer("t_us", 0, MAX_T_US),
+                      str(f.text("severity", max_chars=8, choices=SEVERITIES)),
+                      str(f.text("text", max_chars=200)))

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import uuid
+from collections.abc import Callable
 
 import zenoh
 
@@ -31,9 +32,10 @@ __all__ = ["Joined", "WorkerClock", "join"]
 
 
 def join(session: zenoh.Session, world: str, count: int,
-         timeout_s: float = JOIN_TIMEOUT_S) -> Joined:
-    """Ask the coordinator for count vehicle ids; ValueError when no coordinator answers."""
-    wid = uuid.uuid4().hex[:12]
+         timeout_s: float = JOIN_TIMEOUT_S, worker: str | None = None) -> Joined:
+    """Ask the coordinator for count vehicle ids (as worker, default a random id);
+    ValueError when no coordinator answers."""
+    wid = worker or uuid.uuid4().hex[:12]
     for reply in session.get(f"{keys.world(world, pr.JOIN)}?count={count};worker={wid}",
                              timeout=timeout_s):
         if reply.ok is not None:
@@ -51,7 +53,8 @@ class WorkerClock:
     (a joining worker starts at the world time of its first step)."""
 
     def __init__(self, session: zenoh.Session, world: str, joined: Joined,
-                 clock: ClockControl, engine: Engine) -> None:
+                 clock: ClockControl, engine: Engine,
+                 say: Callable[[str], None] | None = None) -> None:
         sim = engine.sim
         if sim.control_dt_us != joined.control_dt_us:
             raise ValueError(f"world control period is {joined.control_dt_us} us, this "
@@ -72,6 +75,9 @@ class WorkerClock:
         self._sub = session.declare_subscriber(keys.world(world, pr.STEP),
                                                guarded(self.counters, "world clock",
                                                        self._on_step))
+        self._say = say
+        self._events = None if say is None else session.declare_subscriber(
+            keys.world(world, pr.EVENT), guarded(self.counters, "world events", self._on_event))
         # declared last: once the coordinator sees us, we already hear its steps
         self._token = session.liveliness().declare_token(keys.worker_alive(world,
                                                                            joined.worker))
@@ -96,6 +102,16 @@ class WorkerClock:
         elif t_us > self._target_us:
             self._target_us = t_us
             self.clock.allow_steps(self._steps_at(t_us))   # wakes the simulation thread
+
+    def _on_event(self, sample: zenoh.Sample) -> None:
+        """A world warning (a worker left) becomes a STATUSTEXT on our vehicles."""
+        try:
+            event = pr.parse_event(sample.payload.to_bytes())
+        except Refused as exc:
+            self.counters.refused(exc)
+            return
+        if event.severity == "WARNING" and self._say is not None:
+            self._say(f"World: {event.text}")
 
     # ---------------------------------------------------------------- simulation thread
     name = "world clock"
@@ -129,6 +145,8 @@ class WorkerClock:
         self._done.put(json.dumps({"seq": self._seq, "t_us": t_us}))
 
     def close(self) -> None:
+        if self._events is not None:
+            self._events.undeclare()
         self._token.undeclare()
         self._sub.undeclare()
         self._done.undeclare()
