@@ -14,11 +14,14 @@ import struct
 from fastcrc.crc16 import mcrf4xx
 from pymavlink.dialects.v20 import common as mav
 
-_HEADER = struct.Struct("<BBBBBBBHB")
+# the header after the magic byte: length, incompat and compat flags, seq, system, component,
+# message id (24 bits)
+_HEADER = struct.Struct("<BBBBBBHB")
+_MAGIC = b"\xfd"
 _original_pack = mav.MAVLink_message._pack
 
 
-_CRC_EXTRA = [bytes((k,)) for k in range(256)]
+_BYTE = [bytes((k,)) for k in range(256)]   # crc_extra and seq bytes
 
 
 def _fast_pack(self, mavobj, crc_extra, payload, force_mavlink1=False):
@@ -26,13 +29,13 @@ def _fast_pack(self, mavobj, crc_extra, payload, force_mavlink1=False):
         return _original_pack(self, mavobj, crc_extra, payload, force_mavlink1)
     payload = payload.rstrip(b"\0") or payload[:1]   # MAVLink 2 trims trailing zeros
     mid = self._header.msgId
-    header = _HEADER.pack(0xFD, len(payload), 0, 0, mavobj.seq, mavobj.srcSystem,
-                          mavobj.srcComponent, mid & 0xFFFF, mid >> 16)
+    body = _HEADER.pack(len(payload), 0, 0, mavobj.seq, mavobj.srcSystem, mavobj.srcComponent,
+                        mid & 0xFFFF, mid >> 16) + payload
     # the CRC runs over header (without the magic byte), payload, then crc_extra
-    crc = mcrf4xx(_CRC_EXTRA[crc_extra], mcrf4xx(payload, mcrf4xx(header[1:], 0xFFFF)))
+    crc = mcrf4xx(body + _BYTE[crc_extra], 0xFFFF)
     self._payload = payload
     self._crc = crc
-    packet = b"".join((header, payload, crc.to_bytes(2, "little")))
+    packet = b"".join((_MAGIC, body, crc.to_bytes(2, "little")))
     self._msgbuf = packet   # bytes (pymavlink keeps a bytearray; nothing here mutates it)
     return packet
 
@@ -71,21 +74,23 @@ class Encoder(mav.MAVLink):
 
     def frame(self, msg_id: int, crc_extra: int, payload: bytes) -> bytes:
         """An unsigned MAVLink 2 frame of a packed payload (trailing zeros trimmed), with this
-        encoder's next sequence number: bulk data without a message object per frame."""
+        encoder's next sequence number: no message object per frame (bulk data, streams)."""
         payload = payload.rstrip(b"\0") or payload[:1]
-        header = _HEADER.pack(0xFD, len(payload), 0, 0, self.seq, self.srcSystem,
-                              self.srcComponent, msg_id & 0xFFFF, msg_id >> 16)
-        crc = mcrf4xx(_CRC_EXTRA[crc_extra], mcrf4xx(payload, mcrf4xx(header[1:], 0xFFFF)))
-        self.seq = (self.seq + 1) % 256
+        seq = self.seq
+        body = _HEADER.pack(len(payload), 0, 0, seq, self.srcSystem, self.srcComponent,
+                            msg_id & 0xFFFF, msg_id >> 16) + payload
+        crc = mcrf4xx(body + _BYTE[crc_extra], 0xFFFF)   # one call: header, payload, extra
+        self.seq = (seq + 1) % 256
         self.total_packets_sent += 1
-        self.total_bytes_sent += len(header) + len(payload) + 2
-        return b"".join((header, payload, crc.to_bytes(2, "little")))
+        self.total_bytes_sent += len(body) + 3
+        return b"".join((_MAGIC, body, crc.to_bytes(2, "little")))
 
     def resequence(self, packet: bytes, crc_extra: int) -> bytes:
         """The same unsigned packet with this encoder's next sequence number."""
-        body = b"".join((packet[1:4], bytes((self.seq,)), packet[5:-2]))
-        crc = mcrf4xx(_CRC_EXTRA[crc_extra], mcrf4xx(body, 0xFFFF))
-        self.seq = (self.seq + 1) % 256
+        seq = self.seq
+        body = b"".join((packet[1:4], _BYTE[seq], packet[5:-2]))
+        crc = mcrf4xx(body + _BYTE[crc_extra], 0xFFFF)
+        self.seq = (seq + 1) % 256
         self.total_packets_sent += 1
         self.total_bytes_sent += len(packet)
-        return b"".join((b"\xfd", body, crc.to_bytes(2, "little")))
+        return b"".join((_MAGIC, body, crc.to_bytes(2, "little")))
