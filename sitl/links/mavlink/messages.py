@@ -2,10 +2,14 @@
 
 All timestamps come from sim time (time_boot_ms = sim ms since start).  Positions are the
 estimate, as PX4 reports its EKF's; geodetic values are NED about the simulation's home.
+
+Each message's values are computed once, by one function (``@message``): its builder makes the
+pymavlink object of them, and payloads.py packs the same values without an object.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -61,6 +65,27 @@ def _geo(s: VehicleSnapshot, c: LinkContext) -> tuple[float, float, float]:
     return ned_to_geodetic(n, e, d, c.home_lat_deg, c.home_lon_deg, c.home_alt_m)
 
 
+Fields = tuple   # a message's field values in its constructor's order (trailing defaults left out)
+FieldsFn = Callable[[VehicleSnapshot, LinkContext], Fields]
+Builder = Callable[[VehicleSnapshot, LinkContext], mav.MAVLink_message]
+FIELDS: dict[int, FieldsFn] = {}
+"""Every builder's field values by message id (payloads.py packs them without an object)."""
+_NAMES = ("__module__", "__name__", "__qualname__", "__doc__")   # a builder's, from its fields
+
+
+def message(cls: type[mav.MAVLink_message]) -> Callable[[FieldsFn], Builder]:
+    """Decorator: the function computes cls's field values, in the order of cls's constructor;
+    the decorated name is the builder of a cls object from them, and FIELDS keeps the function
+    itself, so the object and the payload packed without one take the same values."""
+    def register(fields: FieldsFn) -> Builder:
+        FIELDS[cls.id] = fields
+
+        def build(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+            return cls(*fields(s, c))
+        return functools.wraps(fields, assigned=_NAMES)(build)
+    return register
+
+
 def system_status(s: VehicleSnapshot) -> int:
     """MAV_STATE as PX4 tells it: STANDBY disarmed, ACTIVE armed, CRITICAL armed with a
     failsafe action in progress; EMERGENCY once a crash was detected."""
@@ -71,60 +96,67 @@ def system_status(s: VehicleSnapshot) -> int:
     return mav.MAV_STATE_STANDBY
 
 
-def heartbeat(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+@message(mav.MAVLink_heartbeat_message)
+def heartbeat(s: VehicleSnapshot, c: LinkContext) -> Fields:
     status = system_status(s)
-    return mav.MAVLink_heartbeat_message(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4,
-                                         px4.base_mode(s.mode, s.armed), px4.custom_mode(s.mode),
-                                         status, 3)
+    return (mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, px4.base_mode(s.mode, s.armed),
+            px4.custom_mode(s.mode), status, 3)
 
 
-def sys_status(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+@message(mav.MAVLink_sys_status_message)
+def sys_status(s: VehicleSnapshot, c: LinkContext) -> Fields:
     health = SENSORS | (PREARM if s.can_arm else 0)
     drop = int(10000 * c.rx_errors / c.rx_total) if c.rx_total else 0
-    return mav.MAVLink_sys_status_message(
+    return (
         SENSORS | PREARM, SENSORS | PREARM, health, 250, int(s.battery_voltage_v * 1000),
         int(s.battery_current_a * 100), int(round(s.battery_remaining * 100)),
         min(drop, 10000), min(c.rx_errors, 65535), min(c.rx_refused, 65535),
         min(c.rx_rejected, 65535), min(c.rx_dropped, 65535), min(c.sp_clamped, 65535))
 
 
-def gps_raw_int(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+@message(mav.MAVLink_gps_raw_int_message)
+def gps_raw_int(s: VehicleSnapshot, c: LinkContext) -> Fields:
     vn, ve, vd = s.gps_vel_ned_mps
     cog = (math.degrees(math.atan2(ve, vn)) % 360.0) if math.hypot(vn, ve) > 0.1 else 0.0
-    return mav.MAVLink_gps_raw_int_message(
+    return (
         s.t_us, s.gps_fix_type, int(round(s.gps_lat_deg * 1e7)), int(round(s.gps_lon_deg * 1e7)),
         int(round(s.gps_alt_m * 1000)), int(s.gps_eph_m * 100), int(s.gps_eph_m * 150),
         int(math.hypot(vn, ve) * 100), int(cog * 100), s.gps_satellites)
 
 
-def attitude(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+@message(mav.MAVLink_attitude_message)
+def attitude(s: VehicleSnapshot, c: LinkContext) -> Fields:
     r, p, y = s.estimate[EULER].tolist()
     wx, wy, wz = s.estimate[OMEGA].tolist()
-    return mav.MAVLink_attitude_message(_ms(s), r, p, math.remainder(y, 2.0 * math.pi), wx, wy, wz)
+    return (_ms(s), r, p, math.remainder(y, 2.0 * math.pi), wx, wy, wz)
 
 
-def attitude_quaternion(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+@message(mav.MAVLink_attitude_quaternion_message)
+def attitude_quaternion(s: VehicleSnapshot, c: LinkContext) -> Fields:
     w, x, y, z = s.estimate[QUAT].tolist()
     wx, wy, wz = s.estimate[OMEGA].tolist()
-    return mav.MAVLink_attitude_quaternion_message(_ms(s), w, x, y, z, wx, wy, wz, [0.0] * 4)
+    return (_ms(s), w, x, y, z, wx, wy, wz, [0.0] * 4)
 
 
-def local_position_ned(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+@message(mav.MAVLink_local_position_ned_message)
+def local_position_ned(s: VehicleSnapshot, c: LinkContext) -> Fields:
     x, y, z = s.estimate[POS].tolist()
     vx, vy, vz = s.estimate[VEL].tolist()
-    return mav.MAVLink_local_position_ned_message(_ms(s), x, y, z, vx, vy, vz)
+    return (_ms(s), x, y, z, vx, vy, vz)
 
 
-def global_position_int(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+@message(mav.MAVLink_global_position_int_message)
+def global_position_int(s: VehicleSnapshot, c: LinkContext) -> Fields:
     lat, lon, alt = _geo(s, c)
     vx, vy, vz = s.estimate[VEL].tolist()
     hdg = int(round(math.degrees(s.estimate[YAW]) % 360.0 * 100)) % 36000
-    return mav.MAVLink_global_position_int_message(
+    return (
         _ms(s), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
         int(round((alt - s.home_alt_m) * 1000)), int(vx * 100), int(vy * 100), int(vz * 100), hdg)
 
 
-def odometry(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+@message(mav.MAVLink_odometry_message)
+def odometry(s: VehicleSnapshot, c: LinkContext) -> Fields:
     x, y, z = s.estimate[POS].tolist()
     w, qx, qy, qz = q = s.estimate[QUAT].tolist()
     vn, ve, vd = s.estimate[VEL].tolist()
@@ -135,70 +167,78 @@ def odometry(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
         2 * (qx * qz + w * qy) * vn + 2 * (qy * qz - w * qx) * ve + (1 - 2 * (qx * qx + qy * qy)) * vd,
     )
     wx, wy, wz = s.estimate[OMEGA].tolist()
-    return mav.MAVLink_odometry_message(
+    return (
         s.t_us, mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_BODY_FRD, x, y, z, q, *vb, wx, wy,
         wz, _NAN21, _NAN21, 0, mav.MAV_ESTIMATOR_TYPE_NAIVE, 100)
 
 
-def highres_imu(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+@message(mav.MAVLink_highres_imu_message)
+def highres_imu(s: VehicleSnapshot, c: LinkContext) -> Fields:
     ax, ay, az = s.accel_frd_mps2
     gx, gy, gz = s.gyro_frd_radps
     mx, my, mz = s.mag_frd_gauss
-    return mav.MAVLink_highres_imu_message(
+    return (
         s.t_us, ax, ay, az, gx, gy, gz, mx, my, mz, s.baro_pressure_pa / 100.0, 0.0,
         s.baro_alt_m, 25.0, 0x1FFF, 0)
 
 
-def scaled_pressure(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
-    return mav.MAVLink_scaled_pressure_message(_ms(s), s.baro_pressure_pa / 100.0, 0.0, 2500, 0)
+@message(mav.MAVLink_scaled_pressure_message)
+def scaled_pressure(s: VehicleSnapshot, c: LinkContext) -> Fields:
+    return (_ms(s), s.baro_pressure_pa / 100.0, 0.0, 2500, 0)
 
 
-def altitude(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+@message(mav.MAVLink_altitude_message)
+def altitude(s: VehicleSnapshot, c: LinkContext) -> Fields:
     _, _, alt = _geo(s, c)
     rel = alt - s.home_alt_m
     local = -float(s.estimate[POS][2])
-    return mav.MAVLink_altitude_message(s.t_us, alt, alt, local, rel, math.nan, rel)
+    return (s.t_us, alt, alt, local, rel, math.nan, rel)
 
 
-def vfr_hud(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+@message(mav.MAVLink_vfr_hud_message)
+def vfr_hud(s: VehicleSnapshot, c: LinkContext) -> Fields:
     v = s.estimate[VEL]
     _, _, alt = _geo(s, c)
     thrust = s.control_out[O_THRUST_N]
     throttle = 0 if math.isnan(thrust) else int(round(100 * thrust / s.max_thrust_n))
     hdg = int(math.degrees(s.estimate[YAW]) % 360.0) % 360
     ground = float(math.hypot(v[0], v[1]))
-    return mav.MAVLink_vfr_hud_message(ground, ground, hdg, throttle, alt, float(-v[2]))
+    return (ground, ground, hdg, throttle, alt, float(-v[2]))
 
 
-def extended_sys_state(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
-    return mav.MAVLink_extended_sys_state_message(mav.MAV_VTOL_STATE_UNDEFINED,
-                                                  int(s.landed_state))
+@message(mav.MAVLink_extended_sys_state_message)
+def extended_sys_state(s: VehicleSnapshot, c: LinkContext) -> Fields:
+    return (mav.MAV_VTOL_STATE_UNDEFINED, int(s.landed_state))
 
 
-def battery_status(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+@message(mav.MAVLink_battery_status_message)
+def battery_status(s: VehicleSnapshot, c: LinkContext) -> Fields:
     cell_mv = int(round(s.battery_voltage_v / s.battery_cells * 1000))
     cells = [cell_mv] * min(s.battery_cells, 10) + [UINT16_UNKNOWN] * (10 - min(s.battery_cells, 10))
-    return mav.MAVLink_battery_status_message(
+    return (
         0, mav.MAV_BATTERY_FUNCTION_ALL, mav.MAV_BATTERY_TYPE_LIPO, 2500, cells,
         int(s.battery_current_a * 100), int(s.battery_consumed_mah), -1,
         int(round(s.battery_remaining * 100)))
 
 
-def system_time(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
-    return mav.MAVLink_system_time_message(c.wall_epoch_us + s.t_us, _ms(s))
+@message(mav.MAVLink_system_time_message)
+def system_time(s: VehicleSnapshot, c: LinkContext) -> Fields:
+    return (c.wall_epoch_us + s.t_us, _ms(s))
 
 
-def attitude_target(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+@message(mav.MAVLink_attitude_target_message)
+def attitude_target(s: VehicleSnapshot, c: LinkContext) -> Fields:
     q = s.control_out[O_Q].tolist()
     rates = s.control_out[O_RATES].tolist()
     thrust = float(s.control_out[O_THRUST_N])
     qv = [1.0, 0.0, 0.0, 0.0] if math.isnan(q[0]) else q
     rv = [0.0 if math.isnan(v) else v for v in rates]
     th = 0.0 if math.isnan(thrust) else thrust / s.max_thrust_n
-    return mav.MAVLink_attitude_target_message(_ms(s), 0, qv, *rv, th)
+    return (_ms(s), 0, qv, *rv, th)
 
 
-def position_target_local_ned(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+@message(mav.MAVLink_position_target_local_ned_message)
+def position_target_local_ned(s: VehicleSnapshot, c: LinkContext) -> Fields:
     sp = s.setpoint
     vals = sp[SP_POS].tolist() + sp[SP_VEL].tolist() + sp[SP_ACC].tolist() + \
         [float(sp[SP_YAW]), float(sp[SP_YAWRATE])]
@@ -206,8 +246,7 @@ def position_target_local_ned(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink
     for bit, v in zip(_TARGET_IGNORE_BITS, vals):
         if v != v:  # NaN: not controlled
             mask |= bit
-    return mav.MAVLink_position_target_local_ned_message(_ms(s), mav.MAV_FRAME_LOCAL_NED, mask,
-                                                         *vals)
+    return (_ms(s), mav.MAV_FRAME_LOCAL_NED, mask, *vals)
 
 
 def _pwm(s: VehicleSnapshot, c: LinkContext) -> list[int]:
@@ -218,37 +257,41 @@ def _pwm(s: VehicleSnapshot, c: LinkContext) -> list[int]:
             for k in c.motor_order]
 
 
-def servo_output_raw(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+@message(mav.MAVLink_servo_output_raw_message)
+def servo_output_raw(s: VehicleSnapshot, c: LinkContext) -> Fields:
     pwm = _pwm(s, c) + [0] * 16
-    return mav.MAVLink_servo_output_raw_message(s.t_us & 0xFFFFFFFF, 0, *pwm[:8], *pwm[8:16])
+    return (s.t_us & 0xFFFFFFFF, 0, *pwm[:8], *pwm[8:16])
 
 
-def actuator_output_status(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+@message(mav.MAVLink_actuator_output_status_message)
+def actuator_output_status(s: VehicleSnapshot, c: LinkContext) -> Fields:
     pwm = _pwm(s, c)
-    return mav.MAVLink_actuator_output_status_message(
+    return (
         s.t_us, (1 << len(pwm)) - 1, [float(v) for v in pwm] + [0.0] * (32 - len(pwm)))
 
 
-def home_position(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+@message(mav.MAVLink_home_position_message)
+def home_position(s: VehicleSnapshot, c: LinkContext) -> Fields:
     x, y, z = s.home_ned_m
-    return mav.MAVLink_home_position_message(
+    return (
         int(round(s.home_lat_deg * 1e7)), int(round(s.home_lon_deg * 1e7)),
         int(round(s.home_alt_m * 1000)), x, y, z, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, s.t_us)
 
 
-def autopilot_version(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
-    return mav.MAVLink_autopilot_version_message(
+@message(mav.MAVLink_autopilot_version_message)
+def autopilot_version(s: VehicleSnapshot, c: LinkContext) -> Fields:
+    return (
         px4.CAPABILITIES, px4.FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
         c.sysid - 1 + 1000, [0] * 18)
 
 
-def mission_current(s: VehicleSnapshot, c: LinkContext) -> mav.MAVLink_message:
+@message(mav.MAVLink_mission_current_message)
+def mission_current(s: VehicleSnapshot, c: LinkContext) -> Fields:
     seq = min(s.mission_seq, max(0, s.mission_total - 1))
     mode = 1 if s.mode is FlightMode.MISSION else 2
-    return mav.MAVLink_mission_current_message(seq, s.mission_total, s.mission_state, mode)
+    return (seq, s.mission_total, s.mission_state, mode)
 
 
-Builder = Callable[[VehicleSnapshot, LinkContext], mav.MAVLink_message]
 
 BUILDERS: dict[int, Builder] = {
     mav.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,

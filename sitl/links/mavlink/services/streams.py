@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import common as mav
 from sitl.autopilot.modes import FlightMode
 from sitl.engine.snapshot import VehicleSnapshot
 from sitl.links.mavlink.messages import BUILDERS, DEFAULT_RATES_HZ, LinkProfile
+from sitl.links.mavlink.payloads import PACKERS
 from sitl.links.mavlink.services.base import (
     CommandArgs, CommandHandler, Reply, SnapshotFn, as_int,
 )
@@ -25,7 +26,9 @@ if TYPE_CHECKING:
     from sitl.links.mavlink.link import MavlinkLink
 
 HEARTBEAT_INTERVAL_US = 1_000_000   # of sim time (the network thread adds a wall-clock floor)
-Built = dict[int, tuple[mav.MAVLink_message, bytes]]
+# this tick's unsigned packets of one vehicle by message id, (crc_extra, packet): the vehicle's
+# other unsigned links send them again with their own sequence number
+Built = dict[int, tuple[int, bytes]]
 
 
 @lru_cache(maxsize=None)
@@ -129,14 +132,14 @@ class StreamService:
                 nxt = next_due[mid] = nxt if nxt > t_us else t_us + iv  # no burst after a gap
                 if earliest is None or nxt < earliest:
                     earliest = nxt
-                entry = cache.get(mid)
-                if entry is None or signed:  # build and pack (signed: the signature covers
-                    # the sequence number, so no resequencing)
-                    msg = entry[0] if entry is not None else BUILDERS[mid](snap, ctx)
-                    buf = encoder.encode(msg)
-                    cache[mid] = (msg, buf)
-                else:  # same message on another link: only the sequence number differs
-                    buf = encoder.resequence(entry[1], entry[0].crc_extra)
+                if signed:   # the signature covers the sequence number: no resequencing
+                    buf = encoder.encode(BUILDERS[mid](snap, ctx))
+                elif (entry := cache.get(mid)) is not None:   # sent on another link this
+                    buf = encoder.resequence(entry[1], entry[0])   # tick: a new seq only
+                else:   # the payload packed from the snapshot, no message object
+                    crc_extra, pack = PACKERS[mid]
+                    buf = encoder.frame(mid, crc_extra, pack(snap, ctx))
+                    cache[mid] = (crc_extra, buf)
                 queue(buf)
                 if tlog is not None:
                     tlog.write(buf)
