@@ -15,7 +15,8 @@ import pytest
 from pymavlink import mavutil
 
 from live_vehicle import ROOT, live_vehicle
-from sitl.app.shards import merge_truth, split
+from sitl.app.shards import split
+from sitl.app.truth_merge import TruthMerger
 from sitl.testing.vehicle import free_udp_port_blocks
 
 # CPU-heavy: one xdist worker runs this group in turn (make test uses --dist loadgroup)
@@ -64,14 +65,65 @@ def test_shards_are_even_and_cover_the_fleet():
         assert max(sizes) - min(sizes) <= 1
 
 
-def test_merged_truth_log_is_in_time_then_system_id_order(tmp_path):
+def test_merged_truth_log_grows_in_time_then_system_id_order(tmp_path):
     head = b"t_us,sysid,n_m\n"
-    (tmp_path / "a").write_bytes(head + b"0,1,0.5\n0,2,0.25\n1000,1,1\n1000,2,2\n")
-    (tmp_path / "b").write_bytes(head + b"0,3,3\n1000,3,4\n")
-    merge_truth(str(tmp_path / "t.csv"), [str(tmp_path / "a"), str(tmp_path / "b")])
-    assert (tmp_path / "t.csv").read_bytes() == \
-        head + b"0,1,0.5\n0,2,0.25\n0,3,3\n1000,1,1\n1000,2,2\n1000,3,4\n"
-    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+    a, b, out = tmp_path / "a", tmp_path / "b", tmp_path / "t.csv"
+    a.write_bytes(head + b"0,1,0.5\n0,2,0.25\n1000,1,1\n1000,2,2\n2000,1,")  # (a half row)
+    b.write_bytes(head + b"0,3,3\n")
+    merger = TruthMerger(str(out), [str(a), str(b)], period_s=3600)
+    merger.merge()   # b has passed nothing yet: only what both have passed is written
+    assert out.read_bytes() == head
+    with b.open("ab") as f:
+        f.write(b"1000,3,4\n")
+    merger.merge()   # both are past t = 0
+    assert out.read_bytes() == head + b"0,1,0.5\n0,2,0.25\n0,3,3\n"
+    merger.lost(1)   # b's worker died: a goes on alone (its whole rows only)
+    merger.merge()
+    assert out.read_bytes().endswith(b"0,3,3\n")
+    with a.open("ab") as f:
+        f.write(b"9\n3000,1,1\n")
+    merger.merge()
+    assert out.read_bytes().endswith(b"0,3,3\n1000,1,1\n1000,2,2\n1000,3,4\n2000,1,9\n")
+    merger.close()
+    assert out.read_bytes() == head + (b"0,1,0.5\n0,2,0.25\n0,3,3\n1000,1,1\n1000,2,2\n"
+                                       b"1000,3,4\n2000,1,9\n3000,1,1\n")
+    assert not a.exists() and not b.exists()
+
+
+def test_lockstep_over_two_processes_on_one_control_channel(tmp_path):
+    from sitl.links.control import ControlClient
+    from sitl.testing.vehicle import free_udp_ports
+
+    control = free_udp_ports(1)[0]
+    truth = tmp_path / "truth.csv"
+    p, _, lines = _start("--processes", "2", "--lockstep", "--control-port", str(control),
+                         "--truth-log", str(truth))
+    try:
+        assert any(f"control udp 127.0.0.1:{control} (clock lockstep" in x for x in lines)
+        clock = ControlClient(control)
+        assert clock.status()["t_us"] == 0
+        time.sleep(0.5)
+        assert clock.status()["t_us"] == 0                # nothing moves until told
+        assert clock.step(8)["t_us"] == 8000              # two control periods
+        assert clock.step(1)["t_us"] == 12000             # ends on the next period
+        assert clock.run_until(2.0)["t_us"] == 2_000_000
+        clock.pause()
+        clock.set_mode("free-run")
+        t_paused = clock.status()["t_us"]
+        time.sleep(0.3)
+        assert clock.status()["t_us"] == t_paused
+        clock.resume()
+        time.sleep(1.0)
+        assert clock.status()["t_us"] > t_paused + 1_000_000   # free run: far beyond 1x
+        clock.close()
+    finally:
+        p.send_signal(signal.SIGTERM)
+        out, err = p.communicate(timeout=30)
+    assert p.returncode == 0, err
+    rows = [r.split(",")[:2] for r in truth.read_text().splitlines()[1:]]
+    last = rows[-1][0]
+    assert [int(s) for t, s in rows if t == last] == [1, 2, 3, 4]   # every vehicle, in step
+    assert [int(s) for t, s in rows if t == "2000000"] == [1, 2, 3, 4]
 
 
 def test_two_processes_write_the_truth_log_of_one(tmp_path):
@@ -184,7 +236,6 @@ def test_sigterm_stops_every_worker_cleanly_and_closes_their_logs(tmp_path):
 
 
 @pytest.mark.parametrize("args, says", [
-    (("--processes", "2", "--lockstep", "--control-port", "9"), "clock control channel"),
     (("--processes", "5", "--count", "4"), "more processes than vehicles (4)"),
     (("--processes", "2", "--connect", "tcp/127.0.0.1:9"), "drop --connect"),
 ])

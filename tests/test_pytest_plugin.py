@@ -253,3 +253,29 @@ def test_plugin_mission_option_starts_the_vehicle_with_a_plan(pytester):
         "-p", "no:cacheprovider", "--sitl-speed-factor", "10",
         "--sitl-mission", str(ROOT / "configs" / "missions" / "five_waypoints.plan"))
     result.assert_outcomes(passed=1)
+
+
+SHARDED_TESTS = '''
+from pymavlink import mavutil
+M = mavutil.mavlink
+
+
+def test_vehicle_4_of_a_sharded_swarm_takes_off_and_the_others_wait(sitl_vehicle):
+    assert sitl_vehicle.count == 4
+    assert sitl_vehicle.run_until(1.0) == 1.0               # the clock over both processes
+    c = sitl_vehicle.command_link(3)                        # vehicle 4: the second worker's
+    c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    c.command(M.MAV_CMD_DO_SET_MODE, 1, 4, 2)               # Auto: Takeoff (MIS_TAKEOFF_ALT)
+    t = sitl_vehicle.run_for(6.0)
+    assert abs(t - 7.0) < 0.01
+    assert sitl_vehicle.truth(3).altitude_m > 2.0           # truth, merged as it grows
+    assert all(sitl_vehicle.truth(k).altitude_m < 0.1 for k in range(3))
+    assert abs(sitl_vehicle.truth(0).t_s - sitl_vehicle.truth(3).t_s) < 0.03
+'''
+
+
+def test_plugin_count_works_across_processes_in_lockstep(pytester):
+    pytester.makepyfile(test_sharded=SHARDED_TESTS)
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "--sitl-count", "4",
+                                           "--sitl-processes", "2", "--sitl-lockstep")
+    result.assert_outcomes(passed=1)

@@ -77,6 +77,8 @@ def cmd_run(args: argparse.Namespace, parser: argparse.ArgumentParser,
         _apply_px4_env(args, os.environ, min_speed_factor)
     except px4_env.EnvError as exc:
         parser.error(str(exc))
+    if args.shard is not None:   # a worker: the sharded run serves the clock channel
+        args.control_port, args.lockstep = None, False
     if args.processes > 1:
         from sitl.app import shards
 

@@ -7,21 +7,22 @@ world's lockstep (a step when every worker is done); a speed factor paces the wo
 The parent prints the workers' ready lines in vehicle order, passes on what they print later,
 and prints one stop line.  A worker that dies is told (stderr, a world event, a STATUSTEXT on
 every other vehicle) and the others fly on; SIGINT/SIGTERM stop the workers, then the clock.
-A truth log is written by each worker into its own part and merged, row for row as one
-process writes it, once all stopped.
+The clock (free run, real time x speed factor, lockstep) is this process's, served on
+--control-port as one process serves it; each world step waits for every worker.  A truth
+log is written by each worker into its own part and merged as it grows, row for row as one
+process writes it (sitl.app.truth_merge).
 """
 
 from __future__ import annotations
 
 import argparse
-import heapq
 import os
 import signal
 import socket
 import subprocess
 import sys
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 STOP_TIMEOUT_S = 10.0
@@ -56,9 +57,6 @@ def _refuse(args: argparse.Namespace) -> None:
 
     if args.connect:
         raise RunError("--processes runs its own world; drop --connect (or --processes)")
-    if args.lockstep or args.control_port is not None:
-        raise RunError("--processes does not serve the clock control channel yet: drop "
-                       "--lockstep/--control-port, or fly in one process")
 
 
 def _fleet_size(args: argparse.Namespace, scenario) -> int:
@@ -91,35 +89,13 @@ def _truth_part(path: str, k: int) -> str:
     return f"{path}.worker{k}"
 
 
-def merge_truth(path: str, parts: list[str]) -> None:
-    """The workers' truth logs as one: the header, then every row in (time, system id)
-    order, as one process writes them.  Parts are removed once merged."""
-    files = [open(p, "rb") for p in parts if os.path.exists(p)]
-    try:
-        headers = [f.readline() for f in files]
-
-        def rows(f) -> Iterator[tuple[int, int, bytes]]:
-            for line in f:
-                t, sysid, _ = line.split(b",", 2)
-                yield int(t), int(sysid), line
-
-        with open(path, "wb") as out:
-            if headers:
-                out.write(headers[0])
-            for _, _, line in heapq.merge(*(rows(f) for f in files)):
-                out.write(line)
-    finally:
-        for f in files:
-            f.close()
-    for p in parts:
-        if os.path.exists(p):
-            os.remove(p)
-
-
 class ShardedRun:
     """The parent of a sharded `sitl run`: the world clock and its worker processes."""
 
-    def __init__(self, args: argparse.Namespace, n: int, control_dt_us: int) -> None:
+    def __init__(self, args: argparse.Namespace, n: int, control_dt_us: int,
+                 physics_dt_us: int) -> None:
+        from sitl.engine.clock import ClockKind
+        from sitl.engine.clock_control import ClockControl
         from sitl.world import DEFAULT_SYNC_PERIODS
         from sitl.world.coordinator import Coordinator
 
@@ -128,10 +104,18 @@ class ShardedRun:
         self.stop_event = threading.Event()
         self._print_lock = threading.Lock()
         self._live = False            # world events are printed once every worker is ready
-        self.coord = Coordinator(args.world, [self.endpoint], lockstep=args.free_run,
-                                 speed_factor=args.speed_factor, control_dt_us=control_dt_us,
-                                 sync_periods=DEFAULT_SYNC_PERIODS, connect=args.zenoh_connect,
-                                 say=self._world_says, wait_for=args.processes)
+        kind = ClockKind.LOCKSTEP if args.lockstep else \
+            ClockKind.FREE_RUN if args.free_run else ClockKind.REAL_TIME
+        self.clock = ClockControl(kind, args.speed_factor, physics_dt_us)
+        # with the control channel, a world step per control period (the channel's step and
+        # run_until end on a step boundary); else one per 5
+        sync = 1 if args.control_port is not None else DEFAULT_SYNC_PERIODS
+        self.coord = Coordinator(args.world, [self.endpoint], control_dt_us=control_dt_us,
+                                 sync_periods=sync, connect=args.zenoh_connect,
+                                 say=self._world_says, wait_for=args.processes,
+                                 clock=self.clock)
+        self.server = None
+        self.truth = None
         self.shards = split(n, args.processes)
         self.workers: list[Worker] = []
         self._threads: list[threading.Thread] = []
@@ -167,7 +151,24 @@ class ShardedRun:
 
     # --------------------------------------------------------------------------- running
     def start(self) -> None:
-        """The clock thread, then every worker with its vehicles set aside in the world."""
+        """The control channel, the clock thread, the truth merger, then every worker with
+        its vehicles set aside in the world."""
+        args = self.args
+        if args.control_port is not None:
+            from sitl.links.control import ControlServer
+
+            try:
+                self.server = ControlServer(self.clock, args.bind, args.control_port)
+            except OSError as exc:
+                from sitl.app.run_cmd import RunError
+
+                raise RunError(f"control port {args.control_port}: {exc}") from None
+            self.server.start()
+        if args.truth_log:
+            from sitl.app.truth_merge import TruthMerger
+
+            self.truth = TruthMerger(args.truth_log, [_truth_part(args.truth_log, k)
+                                                      for k in range(len(self.shards))])
         clock = threading.Thread(target=self.coord.run, name="world clock", daemon=True)
         clock.start()
         self._threads.append(clock)
@@ -195,7 +196,13 @@ class ShardedRun:
         for w in self.workers:
             for line in w.ready_lines:
                 self.say(line)
-        mode = "lockstep, free run" if self.args.free_run else \
+        if self.server is not None:
+            host, port = self.server.local
+            state = "paused until step/run_until" if self.args.lockstep else \
+                "pause/resume/step/mode"
+            self.say(f"sitl: control udp {host}:{port} (clock "
+                     f"{self.clock.status()['mode']}, {state})")
+        mode = "lockstep" if self.args.lockstep else "free run" if self.args.free_run else \
             f"real time x{self.args.speed_factor:g}"
         pids = ", ".join(f"{w.worker_id} pid {w.proc.pid} vehicles "
                          f"{self.args.instance + w.shard[0] + 1}.."
@@ -215,6 +222,8 @@ class ShardedRun:
                     running += 1
                 elif rc != 0 and not w.lost:
                     w.lost = True
+                    if self.truth is not None:
+                        self.truth.lost(self.workers.index(w))
                     self.say(f"sitl: error: worker {w.worker_id} (pid {w.proc.pid}, vehicles "
                              f"{self.args.instance + w.shard[0] + 1}.."
                              f"{self.args.instance + w.shard[1]}) exited with "
@@ -239,9 +248,10 @@ class ShardedRun:
         for t in self._threads:
             t.join(timeout=STOP_TIMEOUT_S)
         self.coord.close()
-        if self.args.truth_log:
-            merge_truth(self.args.truth_log,
-                        [_truth_part(self.args.truth_log, k) for k in range(len(self.shards))])
+        if self.server is not None:
+            self.server.close()
+        if self.truth is not None:
+            self.truth.close()
         lines = [w.stopped_line for w in self.workers if w.stopped_line]
         if lines:
             self.say(min(lines, key=_stopped_time))
@@ -276,8 +286,9 @@ def run_sharded(args: argparse.Namespace, check: Callable[[], tuple]) -> int:
         raise RunError(f"--processes {args.processes}: more processes than vehicles ({n}); "
                        f"use --count N with N >= {args.processes}")
     rate_hz = scenario.config.run.control_rate if scenario is not None else 250.0
+    dt_s = scenario.config.run.dt if scenario is not None else 0.001
     try:
-        run = ShardedRun(args, n, int(round(1e6 / rate_hz)))
+        run = ShardedRun(args, n, int(round(1e6 / rate_hz)), int(round(dt_s * 1e6)))
     except (ValueError, OSError) as exc:
         raise RunError(f"world clock on {args.zenoh or 'loopback'}: {exc}") from None
     signalled = threading.Event()

@@ -11,7 +11,8 @@ The vehicle offers the ground truth, its STATUSTEXTs so far, fault injection and
 (`sitl.testing.harness.Harness`).  Options: ``--sitl-speed-factor X``, ``--sitl-scenario
 FILE``, ``--sitl-mission FILE.plan`` (the vehicle starts with that mission, geofence and
 rally points loaded), ``--sitl-count N`` (a swarm in one process: vehicle k has system id k+1 and MAVSDK
-address ``sitl_vehicle.mavsdk_address_of(k)``), ``--sitl-shared`` (one process for the
+address ``sitl_vehicle.mavsdk_address_of(k)``), ``--sitl-processes P`` (those vehicles
+shared out over P worker processes under one clock), ``--sitl-shared`` (one process for the
 session, every vehicle reset between tests: forced disarm, parameters to defaults, reboot to
 the start state — no process start per test), ``--sitl-lockstep`` (the vehicle's clock
 advances only when the test says: ``step``, ``run_until``, ``run_for``).
@@ -46,6 +47,9 @@ def pytest_addoption(parser: pytest.Parser) -> None:
                     help="QGroundControl .plan loaded into the sitl_vehicle fixture's vehicle")
     group.addoption("--sitl-count", type=int, default=1,
                     help="vehicles in the sitl_vehicle fixture's process (default 1)")
+    group.addoption("--sitl-processes", type=int, default=1,
+                    help="worker processes the --sitl-count vehicles are shared out over "
+                         "(sitl run --processes; default 1)")
     group.addoption("--sitl-shared", action="store_true",
                     help="one vehicle for the whole session, reset between tests")
     group.addoption("--sitl-lockstep", action="store_true",
@@ -61,6 +65,8 @@ def _start(cfg: pytest.Config, log_dir: Path):
     mission = cfg.getoption("sitl_mission")
     if mission:
         args += ["--mission", str(Path(mission).resolve())]
+    if cfg.getoption("sitl_processes") > 1:
+        args += ["--processes", str(cfg.getoption("sitl_processes"))]
     return live_vehicle(*args, speed_factor=cfg.getoption("sitl_speed_factor"), log_dir=log_dir,
                         count=cfg.getoption("sitl_count"), instrumented=True,
                         lockstep=cfg.getoption("sitl_lockstep"))

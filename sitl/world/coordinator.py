@@ -22,6 +22,7 @@ from collections.abc import Callable, Sequence
 import zenoh
 
 from sitl.config.untrusted import Refused
+from sitl.engine.clock_control import ClockControl
 from sitl.links.channels import REPORT_PERIOD_S, ChannelCounters
 from sitl.links.zenoh import keys
 from sitl.links.zenoh.callbacks import guarded
@@ -40,7 +41,8 @@ class Coordinator:
     def __init__(self, world: str, listen: Sequence[str], *, lockstep: bool = True,
                  speed_factor: float = 1.0, control_dt_us: int = 4000,
                  sync_periods: int = DEFAULT_SYNC_PERIODS, connect: Sequence[str] = (),
-                 say: Callable[[str], None] = print, wait_for: int = 1) -> None:
+                 say: Callable[[str], None] = print, wait_for: int = 1,
+                 clock: ClockControl | None = None) -> None:
         self.world = keys.check_world_name(world)
         self.lockstep = lockstep
         self.speed_factor = speed_factor
@@ -51,6 +53,9 @@ class Coordinator:
         self.step_us = sync_periods * control_dt_us
         self.say = say
         self.wait_for = wait_for   # workers to wait for before the first step
+        # a sharded run's clock (free run, real time, or lockstep on its control channel):
+        # each world step waits for every worker, then for the clock
+        self.clock = clock
         self.t_us = 0
         self.seq = 0
         self.steps = 0   # control periods the world advanced
@@ -171,6 +176,8 @@ class Coordinator:
             while len(self.members) < self.wait_for and not self._stop.is_set():
                 self._cv.wait(WAIT_S)
         wall0, t0 = time.perf_counter(), self.t_us
+        if self.clock is not None:
+            self.clock.start(self.t_us, self.t_us // self.clock.physics_dt_us)
         while not self._stop.is_set() and (end_us is None or self.t_us < end_us):
             try:
                 self._advance(wall0, t0)
@@ -187,7 +194,16 @@ class Coordinator:
     def _advance(self, wall0: float, t0: int) -> None:
         """One world step: wait for the workers (lockstep) or the wall clock (real time)."""
         target = self.t_us + self.step_us
-        if self.lockstep:
+        clock = self.clock
+        if clock is not None:
+            # lockstep asks physics steps: a whole world step is taken for any of them, so a
+            # request ends on the next step boundary
+            if clock.allowance() == 0:
+                clock.idle()
+                return
+            if not self._lockstep_step(target):
+                return
+        elif self.lockstep:
             if not self._lockstep_step(target):
                 return
         else:
@@ -199,6 +215,8 @@ class Coordinator:
             self.t_us = target
             self.seq += 1
             self.steps += self.step_us // self.control_dt_us
+        if clock is not None:   # (paces a real-time clock; answers the channel's waiters)
+            clock.advanced(target, target // clock.physics_dt_us)
 
     def _report_counters(self) -> None:
         """A world event with the input counters when they changed (rate-limited)."""

@@ -1,0 +1,133 @@
+"""Sharded swarm benchmarks (`make bench`): `sitl run --count N [--processes P]` as a user runs
+it, every vehicle's API and GCS links streaming at PX4 rates to a client in another process.
+
+- free run: sim time / wall time from the moment every vehicle is ready (the worker-processes
+  line; with one process, the last ready line) until the process exits at --duration, for
+  N = 100 in one process and over two (the A/B of the same command), and N = 250 over two;
+- real time with a ground station: N = 100 over two processes at 1x while one pymavlink
+  connection on the GCS port parses every message of all 100; the sim time the ground
+  station sees advance (vehicle 1's ATTITUDE) over the wall time it took.
+
+    python tests/benchmarks/bench_processes.py [--json bench_processes.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_swarm import DRAIN  # noqa: E402
+from benchlib import Figures, compile_bytecode  # noqa: E402
+
+TARGET_X = 4.0          # 100 and 250 vehicles with links, free run
+REAL_TIME = 0.98
+GCS_WALL_S = 8.0
+
+
+def _command(n: int, processes: int, ports: tuple[int, int, int, int], *extra: str) -> list[str]:
+    api, api_local, gcs_local, gcs = ports
+    return [sys.executable, "-m", "sitl", "run", "--count", str(n), "--processes",
+            str(processes), "--api-port-base", str(api), "--api-local-base", str(api_local),
+            "--gcs-port", str(gcs), "--gcs-local-base", str(gcs_local), *extra]
+
+
+def _wait_ready(proc: subprocess.Popen, n: int, processes: int) -> None:
+    ready = 0
+    for line in proc.stdout:
+        ready += " ready " in line
+        if ("worker processes" in line) if processes > 1 else ready == n:
+            return
+    raise RuntimeError(f"sitl run ended before it was ready ({ready} ready lines)")
+
+
+def free_run(n: int, processes: int, duration_s: float) -> float:
+    """Sim time / wall time of `sitl run --free-run --duration` from ready to exit."""
+    from sitl.testing.vehicle import free_udp_port_blocks
+
+    ports = free_udp_port_blocks(4, n)
+    drain = subprocess.Popen([sys.executable, "-c", DRAIN, "600",
+                              *map(str, [*range(ports[0], ports[0] + n), ports[3]])],
+                             stdout=subprocess.PIPE, text=True)
+    try:
+        assert drain.stdout.readline().strip() == "ready"
+        proc = subprocess.Popen(_command(n, processes, ports, "--free-run", "--duration",
+                                         str(duration_s)), stdout=subprocess.PIPE, text=True,
+                                cwd=ROOT)
+        _wait_ready(proc, n, processes)
+        start = time.perf_counter()
+        proc.stdout.read()
+        proc.wait()
+        wall = time.perf_counter() - start
+        if proc.returncode != 0:
+            raise RuntimeError(f"sitl run exited with {proc.returncode}")
+        return duration_s / wall
+    finally:
+        drain.kill()
+        drain.wait()
+
+
+def real_time_with_gcs(n: int, processes: int) -> float:
+    """Sim time / wall time a pymavlink ground station parsing every message sees at 1x."""
+    from pymavlink import mavutil
+
+    from sitl.testing.vehicle import free_udp_port_blocks
+
+    ports = free_udp_port_blocks(4, n)
+    drain = subprocess.Popen([sys.executable, "-c", DRAIN, "600",
+                              *map(str, range(ports[0], ports[0] + n))],
+                             stdout=subprocess.PIPE, text=True)
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports[3]}")
+    proc = subprocess.Popen(_command(n, processes, ports, "--speed-factor", "1"),
+                            stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        assert drain.stdout.readline().strip() == "ready"
+        _wait_ready(proc, n, processes)
+        first = last = None
+        end = time.monotonic() + 2.0 + GCS_WALL_S
+        while time.monotonic() < end:
+            m = conn.recv_msg()   # every message of every vehicle is parsed
+            if m is None:
+                time.sleep(0.0005)
+                continue
+            if m.get_type() == "ATTITUDE" and m.get_srcSystem() == 1:
+                now = time.monotonic()
+                if now > end - GCS_WALL_S:   # (after 2 s of settling)
+                    first = first or (now, m.time_boot_ms)
+                    last = (now, m.time_boot_ms)
+        if first is None or last is None or last[0] <= first[0]:
+            raise RuntimeError("the ground station heard no ATTITUDE of vehicle 1")
+        return (last[1] - first[1]) * 1e-3 / (last[0] - first[0])
+    finally:
+        proc.terminate()
+        proc.wait()
+        conn.close()
+        drain.kill()
+        drain.wait()
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", default="bench_processes.json")
+    args = ap.parse_args()
+    compile_bytecode(ROOT)
+    out = Figures("processes")
+    one = free_run(100, 1, 6.0)
+    out.add("sitl run --count 100, links streaming, free run, one process", one, "x real time")
+    two = free_run(100, 2, 8.0)
+    out.add("sitl run --count 100 --processes 2, links streaming, free run", two,
+            "x real time", target=TARGET_X, note=f"{two / one:.2f} x one process")
+    out.add("sitl run --count 250 --processes 2, links streaming, free run",
+            free_run(250, 2, 3.0), "x real time", target=TARGET_X)
+    out.add("sitl run --count 100 --processes 2 at 1x, one pymavlink GCS parsing all 100",
+            real_time_with_gcs(100, 2), "x real time", target=REAL_TIME)
+    out.write(args.json)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
