@@ -26,6 +26,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 STOP_TIMEOUT_S = 10.0
+FREE_RUN_SYNC_PERIODS = 25
 POLL_S = 0.1
 # what a worker prints that one process would not (its world membership)
 _WORKER_LINES = ("sitl: worker ",)
@@ -108,8 +109,11 @@ class ShardedRun:
             ClockKind.FREE_RUN if args.free_run else ClockKind.REAL_TIME
         self.clock = ClockControl(kind, args.speed_factor, physics_dt_us)
         # with the control channel, a world step per control period (the channel's step and
-        # run_until end on a step boundary); else one per 5
-        sync = 1 if args.control_port is not None else DEFAULT_SYNC_PERIODS
+        # run_until end on a step boundary); in free run 25 (the clock round trip, ~1-2 ms,
+        # costs a 4-vehicle run a third of its speed at 5); paced, the default 5 (bursts of
+        # 20 ms of telemetry, as often as the default state stream)
+        sync = 1 if args.control_port is not None else \
+            FREE_RUN_SYNC_PERIODS if args.free_run else DEFAULT_SYNC_PERIODS
         self.coord = Coordinator(args.world, [self.endpoint], control_dt_us=control_dt_us,
                                  sync_periods=sync, connect=args.zenoh_connect,
                                  say=self._world_says, wait_for=args.processes,
