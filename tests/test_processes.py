@@ -261,3 +261,24 @@ def test_worker_ids_set_aside_are_the_ones_a_join_gets():
     ids.confirm("p0")
     assert ids.of("p0") == (6, 3)
 
+
+
+def test_workers_end_when_the_run_that_started_them_is_killed():
+    p, _, lines = _start("--processes", "2", "--speed-factor", "2")
+    pids = [int(x) for x in re.findall(r"pid (\d+)", lines[-1])]
+    p.kill()
+    p.wait()
+    deadline = time.monotonic() + 15.0
+    alive = pids
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.2)
+        alive = [pid for pid in pids if _running(pid)]
+    assert not alive, f"workers {alive} outlived their parent"
+
+
+def _running(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split()[2] != "Z"   # (a zombie has ended)
+    except FileNotFoundError:
+        return False

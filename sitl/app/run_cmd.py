@@ -79,6 +79,7 @@ def cmd_run(args: argparse.Namespace, parser: argparse.ArgumentParser,
         parser.error(str(exc))
     if args.shard is not None:   # a worker: the sharded run serves the clock channel
         args.control_port, args.lockstep = None, False
+        _end_with_parent()
     if args.processes > 1:
         from sitl.app import shards
 
@@ -95,6 +96,21 @@ def cmd_run(args: argparse.Namespace, parser: argparse.ArgumentParser,
         return 2
     finally:
         beacon.close()
+
+
+def _end_with_parent() -> None:
+    """A worker of a sharded run gets SIGTERM when the run that started it dies (Linux)."""
+    import signal
+
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGTERM))   # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):   # not Linux: the world's liveliness still tells
+        return
+    if os.getppid() == 1:   # the parent was already gone
+        os.kill(os.getpid(), signal.SIGTERM)
 
 
 def _apply_px4_env(args: argparse.Namespace, env: Any, min_speed_factor: float) -> None:

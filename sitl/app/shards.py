@@ -181,8 +181,11 @@ class ShardedRun:
             wid = f"p{k}"
             self.coord.assign(wid, self.args.instance + shard[0], shard[1] - shard[0])
             truth = _truth_part(self.args.truth_log, k) if self.args.truth_log else None
+            # a session of its own: a terminal's Ctrl-C reaches only us, and we stop the
+            # workers in step (each one also ends if we die: run_cmd's parent watch)
             proc = subprocess.Popen(_worker_argv(self.args, shard, wid, self.endpoint, truth),
-                                    stdout=subprocess.PIPE, text=True, env=env)
+                                    stdout=subprocess.PIPE, text=True, env=env,
+                                    start_new_session=True)
             w = Worker(shard, wid, proc)
             self.workers.append(w)
             pump = threading.Thread(target=self._pump, args=(w,), daemon=True)
@@ -236,8 +239,12 @@ class ShardedRun:
                 return
 
     def stop(self) -> int:
-        """Stop every worker, then the clock; the exit code (1 when a worker was lost)."""
+        """Stop every worker, then the clock; the exit code (1 when a worker was lost).  The
+        clock is paused first, so every worker stops at the same world step (the truth log
+        ends on one time, as one process's does)."""
         self.stop_event.set()
+        if all(w.proc.poll() is None for w in self.workers):
+            self.clock.pause()
         for w in self.workers:
             if w.proc.poll() is None:
                 w.proc.send_signal(signal.SIGTERM)
