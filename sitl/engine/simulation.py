@@ -32,6 +32,7 @@ from sitl.engine.snapshot import VehicleSnapshot
 
 # A callback run once per physics step (for per-step logs); it receives the simulation.
 StepHook = Callable[["Simulation"], None]
+_new_tuple = tuple.__new__   # a NamedTuple of all its fields without its generated __new__
 
 
 @dataclass(frozen=True)
@@ -245,18 +246,22 @@ class Simulation:
         ap = self.autopilots[i]
         home_ned = ap.home_ned_m
         key = (home_ned[0], home_ned[1], home_ned[2])
-        geo = self._home_geo.get(i)
-        if geo is None or geo[0] != key:  # the geodetic home only changes with home itself
-            geo = self._home_geo[i] = (key, ned_to_geodetic(*key, *ap.origin))
-        lat, lon, alt = geo[1]
+        home = self._home_geo.get(i)
+        if home is None or home[0] != key:  # the geodetic home only changes with home itself
+            home_copy = home_ned.copy()
+            home_copy.flags.writeable = False   # shared by the snapshots until home changes
+            home = self._home_geo[i] = (key, ned_to_geodetic(*key, *ap.origin), home_copy)
+        lat, lon, alt = home[1]
         m = self.models[i]
         (est, truth, accel, gyro, mag, baro_p, baro_alt, gps_lat, gps_lon, gps_alt, gps_vel,
          fix, sats, eph, rotors, sps, outs, volt, amps, used, remaining) = self._telemetry_frame()
-        return VehicleSnapshot(
+        # tuple.__new__ with every field (as NamedTuple._make does): the generated __new__'s
+        # call of 39 arguments costs more than the rest of the tuple's making
+        return _new_tuple(VehicleSnapshot, (
             i, self.t_us, est[i], truth[i], accel[i], gyro[i], mag[i], baro_p[i], baro_alt[i],
             gps_lat[i], gps_lon[i], gps_alt[i], gps_vel[i], fix[i], sats[i], eph[i],
             rotors[i, : m.n_rotors], m.max_speed_radps, sps[i], outs[i], ap.armed, ap.mode,
-            ap.landed_state, ap.can_arm, home_ned.copy(), lat, lon, alt, volt[i], amps[i],
+            ap.landed_state, ap.can_arm, home[2], lat, lon, alt, volt[i], amps[i],
             used[i], remaining[i], m.battery_cells,
             m.max_thrust_n, ap.mission_seq, len(ap.plan.items[0]), int(ap.mission_state),
-            ap.in_failsafe, ap.crashed)
+            ap.in_failsafe, ap.crashed))

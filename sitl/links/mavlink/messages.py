@@ -20,7 +20,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from sitl.autopilot.modes import FlightMode
 from sitl.autopilot.setpoint import O_Q, O_RATES, O_THRUST_N, SP_ACC, SP_POS, SP_VEL, SP_YAW, SP_YAWRATE
-from sitl.physics.state import EULER, OMEGA, POS, QUAT, VEL, YAW
+from sitl.physics.state import EULER, OMEGA, POS, POS_D, QUAT, VEL, VEL_D, VEL_E, VEL_N, YAW
 from sitl.sensors.geo import ned_to_geodetic
 from sitl.engine.snapshot import VehicleSnapshot
 from sitl.links.mavlink import px4
@@ -34,6 +34,10 @@ PREARM = mav.MAV_SYS_STATUS_PREARM_CHECK
 UINT16_UNKNOWN = 65535
 _NAN21 = [math.nan] * 21          # unknown covariances
 _TARGET_IGNORE_BITS = (1, 2, 4, 8, 16, 32, 64, 128, 256, 1024, 2048)
+# POSITION_TARGET_LOCAL_NED's values, contiguous in a setpoint row: one slice of them
+_TARGET_FIELDS = slice(SP_POS.start, SP_YAWRATE + 1)
+assert (SP_VEL.start, SP_ACC.start, SP_YAW) == (SP_POS.stop, SP_VEL.stop, SP_ACC.stop) \
+    and SP_YAWRATE == SP_YAW + 1
 
 
 @dataclass
@@ -60,9 +64,36 @@ def _ms(s: VehicleSnapshot) -> int:
     return (s.t_us // 1000) & 0xFFFFFFFF
 
 
+# The messages of one tick read one snapshot after the other, several of them its estimate
+# and its geodetic position: the last snapshot's are kept (one entry: no growth, and the held
+# reference keeps its id from being reused; each entry is replaced whole, never mutated, so a
+# builder on another thread reads a consistent one).
+_est_memo: tuple = (None, [])
+_geo_memo: tuple = (None, (), (0.0, 0.0, 0.0))
+
+
+def _est(s: VehicleSnapshot) -> list[float]:
+    """s.estimate as Python floats (the same values), converted once per snapshot."""
+    global _est_memo
+    memo = _est_memo
+    if memo[0] is s:
+        return memo[1]
+    est = s.estimate.tolist()
+    _est_memo = (s, est)
+    return est
+
+
 def _geo(s: VehicleSnapshot, c: LinkContext) -> tuple[float, float, float]:
-    n, e, d = s.estimate[POS].tolist()
-    return ned_to_geodetic(n, e, d, c.home_lat_deg, c.home_lon_deg, c.home_alt_m)
+    """(lat_deg, lon_deg, alt_amsl_m) of the estimate about c's home, once per snapshot."""
+    global _geo_memo
+    home = (c.home_lat_deg, c.home_lon_deg, c.home_alt_m)
+    memo = _geo_memo
+    if memo[0] is s and memo[1] == home:
+        return memo[2]
+    n, e, d = _est(s)[POS]
+    geo = ned_to_geodetic(n, e, d, *home)
+    _geo_memo = (s, home, geo)
+    return geo
 
 
 Fields = tuple   # a message's field values in its constructor's order (trailing defaults left out)
@@ -116,7 +147,7 @@ def sys_status(s: VehicleSnapshot, c: LinkContext) -> Fields:
 
 @message(mav.MAVLink_gps_raw_int_message)
 def gps_raw_int(s: VehicleSnapshot, c: LinkContext) -> Fields:
-    vn, ve, vd = s.gps_vel_ned_mps
+    vn, ve, vd = s.gps_vel_ned_mps.tolist()
     cog = (math.degrees(math.atan2(ve, vn)) % 360.0) if math.hypot(vn, ve) > 0.1 else 0.0
     return (
         s.t_us, s.gps_fix_type, int(round(s.gps_lat_deg * 1e7)), int(round(s.gps_lon_deg * 1e7)),
@@ -126,30 +157,29 @@ def gps_raw_int(s: VehicleSnapshot, c: LinkContext) -> Fields:
 
 @message(mav.MAVLink_attitude_message)
 def attitude(s: VehicleSnapshot, c: LinkContext) -> Fields:
-    r, p, y = s.estimate[EULER].tolist()
-    wx, wy, wz = s.estimate[OMEGA].tolist()
-    return (_ms(s), r, p, math.remainder(y, 2.0 * math.pi), wx, wy, wz)
+    est = _est(s)
+    r, p, y = est[EULER]
+    return (_ms(s), r, p, math.remainder(y, 2.0 * math.pi), *est[OMEGA])
 
 
 @message(mav.MAVLink_attitude_quaternion_message)
 def attitude_quaternion(s: VehicleSnapshot, c: LinkContext) -> Fields:
-    w, x, y, z = s.estimate[QUAT].tolist()
-    wx, wy, wz = s.estimate[OMEGA].tolist()
-    return (_ms(s), w, x, y, z, wx, wy, wz, [0.0] * 4)
+    est = _est(s)
+    return (_ms(s), *est[QUAT], *est[OMEGA], [0.0] * 4)
 
 
 @message(mav.MAVLink_local_position_ned_message)
 def local_position_ned(s: VehicleSnapshot, c: LinkContext) -> Fields:
-    x, y, z = s.estimate[POS].tolist()
-    vx, vy, vz = s.estimate[VEL].tolist()
-    return (_ms(s), x, y, z, vx, vy, vz)
+    est = _est(s)
+    return (_ms(s), *est[POS], *est[VEL])
 
 
 @message(mav.MAVLink_global_position_int_message)
 def global_position_int(s: VehicleSnapshot, c: LinkContext) -> Fields:
     lat, lon, alt = _geo(s, c)
-    vx, vy, vz = s.estimate[VEL].tolist()
-    hdg = int(round(math.degrees(s.estimate[YAW]) % 360.0 * 100)) % 36000
+    est = _est(s)
+    vx, vy, vz = est[VEL]
+    hdg = int(round(math.degrees(est[YAW]) % 360.0 * 100)) % 36000
     return (
         _ms(s), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
         int(round((alt - s.home_alt_m) * 1000)), int(vx * 100), int(vy * 100), int(vz * 100), hdg)
@@ -157,16 +187,17 @@ def global_position_int(s: VehicleSnapshot, c: LinkContext) -> Fields:
 
 @message(mav.MAVLink_odometry_message)
 def odometry(s: VehicleSnapshot, c: LinkContext) -> Fields:
-    x, y, z = s.estimate[POS].tolist()
-    w, qx, qy, qz = q = s.estimate[QUAT].tolist()
-    vn, ve, vd = s.estimate[VEL].tolist()
+    est = _est(s)
+    x, y, z = est[POS]
+    w, qx, qy, qz = q = est[QUAT]   # a new list (a slice): the memo's stays as it is
+    vn, ve, vd = est[VEL]
     # velocity in the body frame (child frame FRD), as PX4 sends it: R^T v
     vb = (
         (1 - 2 * (qy * qy + qz * qz)) * vn + 2 * (qx * qy + w * qz) * ve + 2 * (qx * qz - w * qy) * vd,
         2 * (qx * qy - w * qz) * vn + (1 - 2 * (qx * qx + qz * qz)) * ve + 2 * (qy * qz + w * qx) * vd,
         2 * (qx * qz + w * qy) * vn + 2 * (qy * qz - w * qx) * ve + (1 - 2 * (qx * qx + qy * qy)) * vd,
     )
-    wx, wy, wz = s.estimate[OMEGA].tolist()
+    wx, wy, wz = est[OMEGA]
     return (
         s.t_us, mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_BODY_FRD, x, y, z, q, *vb, wx, wy,
         wz, _NAN21, _NAN21, 0, mav.MAV_ESTIMATOR_TYPE_NAIVE, 100)
@@ -174,11 +205,9 @@ def odometry(s: VehicleSnapshot, c: LinkContext) -> Fields:
 
 @message(mav.MAVLink_highres_imu_message)
 def highres_imu(s: VehicleSnapshot, c: LinkContext) -> Fields:
-    ax, ay, az = s.accel_frd_mps2
-    gx, gy, gz = s.gyro_frd_radps
-    mx, my, mz = s.mag_frd_gauss
-    return (
-        s.t_us, ax, ay, az, gx, gy, gz, mx, my, mz, s.baro_pressure_pa / 100.0, 0.0,
+    return (  # as floats: unpacking an array makes a numpy scalar of each element
+        s.t_us, *s.accel_frd_mps2.tolist(), *s.gyro_frd_radps.tolist(),
+        *s.mag_frd_gauss.tolist(), s.baro_pressure_pa / 100.0, 0.0,
         s.baro_alt_m, 25.0, 0x1FFF, 0)
 
 
@@ -191,19 +220,19 @@ def scaled_pressure(s: VehicleSnapshot, c: LinkContext) -> Fields:
 def altitude(s: VehicleSnapshot, c: LinkContext) -> Fields:
     _, _, alt = _geo(s, c)
     rel = alt - s.home_alt_m
-    local = -float(s.estimate[POS][2])
+    local = -_est(s)[POS_D]
     return (s.t_us, alt, alt, local, rel, math.nan, rel)
 
 
 @message(mav.MAVLink_vfr_hud_message)
 def vfr_hud(s: VehicleSnapshot, c: LinkContext) -> Fields:
-    v = s.estimate[VEL]
+    est = _est(s)
     _, _, alt = _geo(s, c)
-    thrust = s.control_out[O_THRUST_N]
+    thrust = float(s.control_out[O_THRUST_N])
     throttle = 0 if math.isnan(thrust) else int(round(100 * thrust / s.max_thrust_n))
-    hdg = int(math.degrees(s.estimate[YAW]) % 360.0) % 360
-    ground = float(math.hypot(v[0], v[1]))
-    return (ground, ground, hdg, throttle, alt, float(-v[2]))
+    hdg = int(math.degrees(est[YAW]) % 360.0) % 360
+    ground = math.hypot(est[VEL_N], est[VEL_E])
+    return (ground, ground, hdg, throttle, alt, -est[VEL_D])
 
 
 @message(mav.MAVLink_extended_sys_state_message)
@@ -228,9 +257,8 @@ def system_time(s: VehicleSnapshot, c: LinkContext) -> Fields:
 
 @message(mav.MAVLink_attitude_target_message)
 def attitude_target(s: VehicleSnapshot, c: LinkContext) -> Fields:
-    q = s.control_out[O_Q].tolist()
-    rates = s.control_out[O_RATES].tolist()
-    thrust = float(s.control_out[O_THRUST_N])
+    out = s.control_out.tolist()   # one conversion, not one per slice
+    q, rates, thrust = out[O_Q], out[O_RATES], out[O_THRUST_N]
     qv = [1.0, 0.0, 0.0, 0.0] if math.isnan(q[0]) else q
     rv = [0.0 if math.isnan(v) else v for v in rates]
     th = 0.0 if math.isnan(thrust) else thrust / s.max_thrust_n
@@ -239,9 +267,7 @@ def attitude_target(s: VehicleSnapshot, c: LinkContext) -> Fields:
 
 @message(mav.MAVLink_position_target_local_ned_message)
 def position_target_local_ned(s: VehicleSnapshot, c: LinkContext) -> Fields:
-    sp = s.setpoint
-    vals = sp[SP_POS].tolist() + sp[SP_VEL].tolist() + sp[SP_ACC].tolist() + \
-        [float(sp[SP_YAW]), float(sp[SP_YAWRATE])]
+    vals = s.setpoint[_TARGET_FIELDS].tolist()
     mask = 0
     for bit, v in zip(_TARGET_IGNORE_BITS, vals):
         if v != v:  # NaN: not controlled
@@ -252,15 +278,21 @@ def position_target_local_ned(s: VehicleSnapshot, c: LinkContext) -> Fields:
 def _pwm(s: VehicleSnapshot, c: LinkContext) -> list[int]:
     """Rotor outputs in PX4's motor order as PWM microseconds (1000 stopped, 2000 full)."""
     top = s.max_rotor_speed_radps
+    if not top:
+        return [1000] * len(c.motor_order)
     speeds = s.rotor_speed_radps.tolist()
-    return [int(round(1000 + 1000 * min(1.0, max(0.0, speeds[k] / top if top else 0.0))))
-            for k in c.motor_order]
+    pwm = []
+    for k in c.motor_order:   # min(1, max(0, x)) spelled out: the same values, no calls
+        x = speeds[k] / top
+        x = x if x > 0.0 else 0.0
+        pwm.append(round(1000 + 1000 * (x if x < 1.0 else 1.0)))
+    return pwm
 
 
 @message(mav.MAVLink_servo_output_raw_message)
 def servo_output_raw(s: VehicleSnapshot, c: LinkContext) -> Fields:
     pwm = _pwm(s, c) + [0] * 16
-    return (s.t_us & 0xFFFFFFFF, 0, *pwm[:8], *pwm[8:16])
+    return (s.t_us & 0xFFFFFFFF, 0, *pwm[:16])
 
 
 @message(mav.MAVLink_actuator_output_status_message)
@@ -272,7 +304,7 @@ def actuator_output_status(s: VehicleSnapshot, c: LinkContext) -> Fields:
 
 @message(mav.MAVLink_home_position_message)
 def home_position(s: VehicleSnapshot, c: LinkContext) -> Fields:
-    x, y, z = s.home_ned_m
+    x, y, z = s.home_ned_m.tolist()
     return (
         int(round(s.home_lat_deg * 1e7)), int(round(s.home_lon_deg * 1e7)),
         int(round(s.home_alt_m * 1000)), x, y, z, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, s.t_us)
