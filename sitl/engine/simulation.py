@@ -245,7 +245,7 @@ class Simulation:
         """An immutable picture of vehicle i now (for telemetry)."""
         ap = self.autopilots[i]
         home_ned = ap.home_ned_m
-        key = (home_ned[0], home_ned[1], home_ned[2])
+        key = tuple(home_ned.tolist())   # floats: numpy scalars would make home_alt_m one
         home = self._home_geo.get(i)
         if home is None or home[0] != key:  # the geodetic home only changes with home itself
             home_copy = home_ned.copy()
