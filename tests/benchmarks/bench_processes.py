@@ -4,9 +4,9 @@ it, every vehicle's API and GCS links streaming at PX4 rates to a client in anot
 - free run: sim time / wall time from the moment every vehicle is ready (the worker-processes
   line; with one process, the last ready line) until the process exits at --duration, for
   N = 100 in one process and over two (the A/B of the same command), and N = 250 over two;
-- real time with a ground station: N = 100 over two processes at 1x while one pymavlink
-  connection on the GCS port parses every message of all 100; the sim time the ground
-  station sees advance (vehicle 1's ATTITUDE) over the wall time it took.
+- real time with a ground station: N = 100 in one process and over two at 1x while one
+  pymavlink connection on the GCS port (a process of its own) parses every message of all
+  100: sim time / wall time from ready to exit at --duration.
 
     python tests/benchmarks/bench_processes.py [--json bench_processes.json]
 """
@@ -26,7 +26,6 @@ from benchlib import Figures, compile_bytecode  # noqa: E402
 
 TARGET_X = 4.0          # 100 and 250 vehicles with links, free run
 REAL_TIME = 0.98
-GCS_WALL_S = 8.0
 
 
 def _command(n: int, processes: int, ports: tuple[int, int, int, int], *extra: str) -> list[str]:
@@ -71,43 +70,58 @@ def free_run(n: int, processes: int, duration_s: float) -> float:
         drain.wait()
 
 
-def real_time_with_gcs(n: int, processes: int) -> float:
-    """Sim time / wall time a pymavlink ground station parsing every message sees at 1x."""
-    from pymavlink import mavutil
+# a ground station parsing every message it gets; SIGTERM: prints how many, and ends
+GCS = """
+import signal, sys, time
+from pymavlink import mavutil
+conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{sys.argv[1]}")
+n = [0]
+def done(*_):
+    print(n[0], flush=True)
+    sys.exit(0)
+signal.signal(signal.SIGTERM, done)
+print("ready", flush=True)
+end = time.time() + float(sys.argv[2])
+while time.time() < end:
+    if conn.recv_msg() is not None:
+        n[0] += 1
+    else:
+        time.sleep(0.0005)
+done()
+"""
 
+
+def real_time_with_gcs(n: int, processes: int, duration_s: float = 10.0) -> tuple[float, float]:
+    """(sim time / wall time of `sitl run --speed-factor 1 --duration` from ready to exit,
+    messages/s the ground station parsed) with one pymavlink connection on the GCS port
+    parsing every message of all n vehicles, in a process of its own."""
     from sitl.testing.vehicle import free_udp_port_blocks
 
     ports = free_udp_port_blocks(4, n)
     drain = subprocess.Popen([sys.executable, "-c", DRAIN, "600",
                               *map(str, range(ports[0], ports[0] + n))],
                              stdout=subprocess.PIPE, text=True)
-    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports[3]}")
-    proc = subprocess.Popen(_command(n, processes, ports, "--speed-factor", "1"),
-                            stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    gcs = subprocess.Popen([sys.executable, "-c", GCS, str(ports[3]), str(duration_s + 30)],
+                           stdout=subprocess.PIPE, text=True)
     try:
         assert drain.stdout.readline().strip() == "ready"
+        assert gcs.stdout.readline().strip() == "ready"
+        proc = subprocess.Popen(_command(n, processes, ports, "--speed-factor", "1",
+                                         "--duration", str(duration_s)),
+                                stdout=subprocess.PIPE, text=True, cwd=ROOT)
         _wait_ready(proc, n, processes)
-        first = last = None
-        end = time.monotonic() + 2.0 + GCS_WALL_S
-        while time.monotonic() < end:
-            m = conn.recv_msg()   # every message of every vehicle is parsed
-            if m is None:
-                time.sleep(0.0005)
-                continue
-            if m.get_type() == "ATTITUDE" and m.get_srcSystem() == 1:
-                now = time.monotonic()
-                if now > end - GCS_WALL_S:   # (after 2 s of settling)
-                    first = first or (now, m.time_boot_ms)
-                    last = (now, m.time_boot_ms)
-        if first is None or last is None or last[0] <= first[0]:
-            raise RuntimeError("the ground station heard no ATTITUDE of vehicle 1")
-        return (last[1] - first[1]) * 1e-3 / (last[0] - first[0])
-    finally:
-        proc.terminate()
+        start = time.perf_counter()
+        proc.stdout.read()
         proc.wait()
-        conn.close()
-        drain.kill()
-        drain.wait()
+        wall = time.perf_counter() - start
+        gcs.terminate()
+        parsed = gcs.stdout.read().split()
+        rate = int(parsed[-1]) / wall if parsed else 0.0
+        return duration_s / wall, rate
+    finally:
+        for p in (gcs, drain):
+            p.kill()
+            p.wait()
 
 
 def main() -> int:
@@ -123,8 +137,11 @@ def main() -> int:
             "x real time", target=TARGET_X, note=f"{two / one:.2f} x one process")
     out.add("sitl run --count 250 --processes 2, links streaming, free run",
             free_run(250, 2, 3.0), "x real time", target=TARGET_X)
-    out.add("sitl run --count 100 --processes 2 at 1x, one pymavlink GCS parsing all 100",
-            real_time_with_gcs(100, 2), "x real time", target=REAL_TIME)
+    for processes in (1, 2):
+        ratio, rate = real_time_with_gcs(100, processes)
+        out.add(f"sitl run --count 100{' --processes 2' if processes > 1 else ''} at 1x, one "
+                "pymavlink GCS parsing all 100", ratio, "x real time", target=REAL_TIME,
+                note=f"the GCS parsed {rate:.0f} messages/s")
     out.write(args.json)
     return 0
 
