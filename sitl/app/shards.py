@@ -51,9 +51,13 @@ class Worker:
     stopped_line: str | None = None
     lost: bool = False            # exited on its own, not at our request
 
+    def vehicles(self, first_instance: int) -> str:
+        """Its vehicle ids, e.g. "1..50" (system id = instance + 1)."""
+        return f"{first_instance + self.shard[0] + 1}..{first_instance + self.shard[1]}"
+
 
 def _refuse(args: argparse.Namespace) -> None:
-    """Options a sharded run cannot honour yet: one clear line each."""
+    """Options a sharded run cannot take: one clear line each."""
     from sitl.app.run_cmd import RunError
 
     if args.connect:
@@ -212,8 +216,7 @@ class ShardedRun:
         mode = "lockstep" if self.args.lockstep else "free run" if self.args.free_run else \
             f"real time x{self.args.speed_factor:g}"
         pids = ", ".join(f"{w.worker_id} pid {w.proc.pid} vehicles "
-                         f"{self.args.instance + w.shard[0] + 1}.."
-                         f"{self.args.instance + w.shard[1]}" for w in self.workers)
+                         f"{w.vehicles(self.args.instance)}" for w in self.workers)
         self.say(f"sitl: {len(self.workers)} worker processes ({pids}); world "
                  f"{self.coord.world} on {self.endpoint} ({mode})")
         self._live = True
@@ -232,8 +235,7 @@ class ShardedRun:
                     if self.truth is not None:
                         self.truth.lost(self.workers.index(w))
                     self.say(f"sitl: error: worker {w.worker_id} (pid {w.proc.pid}, vehicles "
-                             f"{self.args.instance + w.shard[0] + 1}.."
-                             f"{self.args.instance + w.shard[1]}) exited with "
+                             f"{w.vehicles(self.args.instance)}) exited with "
                              f"{_exit_text(rc)}; the other vehicles fly on", err=True)
             if running == 0:
                 return

@@ -195,15 +195,12 @@ class Coordinator:
         """One world step: wait for the workers (lockstep) or the wall clock (real time)."""
         target = self.t_us + self.step_us
         clock = self.clock
-        if clock is not None:
-            # lockstep asks physics steps: a whole world step is taken for any of them, so a
-            # request ends on the next step boundary
-            if clock.allowance() == 0:
-                clock.idle()
-                return
-            if not self._lockstep_step(target):
-                return
-        elif self.lockstep:
+        # a clock's lockstep asks physics steps: a whole world step is taken for any of them,
+        # so a request ends on the next step boundary
+        if clock is not None and clock.allowance() == 0:
+            clock.idle()
+            return
+        if clock is not None or self.lockstep:
             if not self._lockstep_step(target):
                 return
         else:

@@ -127,7 +127,6 @@ def parse_joined(payload: bytes) -> Joined:
 
 
 SEVERITIES = ("INFO", "NOTICE", "WARNING")
-EVENT_LIMITS = JsonLimits(max_bytes=1024, max_depth=1)
 
 
 @dataclass(frozen=True)
@@ -139,7 +138,7 @@ class WorldEvent:
 
 def parse_event(payload: bytes) -> WorldEvent:
     """A world event (membership changes, input counters) as the coordinator publishes it."""
-    f = Fields(decode(payload, EVENT_LIMITS), "a world event").only(("t_us", "severity", "text"))
+    f = Fields(decode(payload, MESSAGE_LIMITS), "a world event").only(("t_us", "severity", "text"))
     return WorldEvent(f.integer("t_us", 0, MAX_T_US),
                       str(f.text("severity", max_chars=8, choices=SEVERITIES)),
                       str(f.text("text", max_chars=200)))

@@ -44,27 +44,37 @@ def _wait_ready(proc: subprocess.Popen, n: int, processes: int) -> None:
     raise RuntimeError(f"sitl run ended before it was ready ({ready} ready lines)")
 
 
+def _drain(ports: list[int]) -> subprocess.Popen:
+    """A client draining ports (started and ready)."""
+    drain = subprocess.Popen([sys.executable, "-c", DRAIN, "600", *map(str, ports)],
+                             stdout=subprocess.PIPE, text=True)
+    assert drain.stdout.readline().strip() == "ready"
+    return drain
+
+
+def _timed(n: int, processes: int, ports: tuple[int, int, int, int], duration_s: float,
+           *clock: str) -> float:
+    """Sim time / wall time of `sitl run ... --duration` from every vehicle ready to exit."""
+    proc = subprocess.Popen(_command(n, processes, ports, *clock, "--duration", str(duration_s)),
+                            stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    _wait_ready(proc, n, processes)
+    start = time.perf_counter()
+    proc.stdout.read()
+    proc.wait()
+    wall = time.perf_counter() - start
+    if proc.returncode != 0:
+        raise RuntimeError(f"sitl run exited with {proc.returncode}")
+    return duration_s / wall
+
+
 def free_run(n: int, processes: int, duration_s: float) -> float:
-    """Sim time / wall time of `sitl run --free-run --duration` from ready to exit."""
+    """Free run, every API port and the GCS port drained."""
     from sitl.testing.vehicle import free_udp_port_blocks
 
     ports = free_udp_port_blocks(4, n)
-    drain = subprocess.Popen([sys.executable, "-c", DRAIN, "600",
-                              *map(str, [*range(ports[0], ports[0] + n), ports[3]])],
-                             stdout=subprocess.PIPE, text=True)
+    drain = _drain([*range(ports[0], ports[0] + n), ports[3]])
     try:
-        assert drain.stdout.readline().strip() == "ready"
-        proc = subprocess.Popen(_command(n, processes, ports, "--free-run", "--duration",
-                                         str(duration_s)), stdout=subprocess.PIPE, text=True,
-                                cwd=ROOT)
-        _wait_ready(proc, n, processes)
-        start = time.perf_counter()
-        proc.stdout.read()
-        proc.wait()
-        wall = time.perf_counter() - start
-        if proc.returncode != 0:
-            raise RuntimeError(f"sitl run exited with {proc.returncode}")
-        return duration_s / wall
+        return _timed(n, processes, ports, duration_s, "--free-run")
     finally:
         drain.kill()
         drain.wait()
@@ -92,32 +102,21 @@ done()
 
 
 def real_time_with_gcs(n: int, processes: int, duration_s: float = 10.0) -> tuple[float, float]:
-    """(sim time / wall time of `sitl run --speed-factor 1 --duration` from ready to exit,
-    messages/s the ground station parsed) with one pymavlink connection on the GCS port
-    parsing every message of all n vehicles, in a process of its own."""
+    """(sim time / wall time at --speed-factor 1, messages/s the ground station parsed) with
+    one pymavlink connection on the GCS port parsing every message of all n vehicles, in a
+    process of its own (the API ports drained)."""
     from sitl.testing.vehicle import free_udp_port_blocks
 
     ports = free_udp_port_blocks(4, n)
-    drain = subprocess.Popen([sys.executable, "-c", DRAIN, "600",
-                              *map(str, range(ports[0], ports[0] + n))],
-                             stdout=subprocess.PIPE, text=True)
+    drain = _drain(list(range(ports[0], ports[0] + n)))
     gcs = subprocess.Popen([sys.executable, "-c", GCS, str(ports[3]), str(duration_s + 30)],
                            stdout=subprocess.PIPE, text=True)
     try:
-        assert drain.stdout.readline().strip() == "ready"
         assert gcs.stdout.readline().strip() == "ready"
-        proc = subprocess.Popen(_command(n, processes, ports, "--speed-factor", "1",
-                                         "--duration", str(duration_s)),
-                                stdout=subprocess.PIPE, text=True, cwd=ROOT)
-        _wait_ready(proc, n, processes)
-        start = time.perf_counter()
-        proc.stdout.read()
-        proc.wait()
-        wall = time.perf_counter() - start
+        ratio = _timed(n, processes, ports, duration_s, "--speed-factor", "1")
         gcs.terminate()
-        parsed = gcs.stdout.read().split()
-        rate = int(parsed[-1]) / wall if parsed else 0.0
-        return duration_s / wall, rate
+        parsed = gcs.stdout.read().split()   # (over the run's wall time, ready to exit)
+        return ratio, (int(parsed[-1]) * ratio / duration_s if parsed else 0.0)
     finally:
         for p in (gcs, drain):
             p.kill()
