@@ -151,6 +151,42 @@ def test_two_processes_write_the_truth_log_of_one(tmp_path):
         "sitl: stopped at t = 9.000 s")
 
 
+def _lockstep_truth(path, *extra: str) -> bytes:
+    """swarm4's truth log of 6 s stepped over a lockstep control channel (run_until 6.0),
+    then SIGTERM; with extra (e.g. --processes 2)."""
+    from sitl.links.control import ControlClient
+    from sitl.testing.vehicle import free_udp_ports
+
+    control = free_udp_ports(1)[0]
+    args = [sys.executable, "-m", "sitl", "run", "--config", str(SWARM4), "--lockstep",
+            "--control-port", str(control), "--truth-log", str(path), *extra, *_ports(4)]
+    p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         cwd=ROOT, env=ENV)
+    try:
+        while f"control udp 127.0.0.1:{control}" not in (line := p.stdout.readline()):
+            assert line, p.stderr.read()
+        clock = ControlClient(control)
+        assert clock.run_until(6.0)["t_us"] == 6_000_000
+        clock.close()
+    finally:
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=30)
+    assert p.returncode == 0, err
+    return path.read_bytes()
+
+
+def test_two_processes_in_lockstep_write_the_truth_log_of_one(tmp_path):
+    """The acceptance case as stated: the four-vehicle scenario under a lockstep clock (one
+    control channel, run_until), one process against two workers: the same bytes."""
+    one = _lockstep_truth(tmp_path / "one.csv")
+    two = _lockstep_truth(tmp_path / "two.csv", "--processes", "2")
+    assert two == one
+    rows = [line.split(",") for line in one.decode().splitlines()[1:]]
+    assert len(rows) == 4 * 6001 and rows[-1][0] == "6000000"
+    assert {int(r[1]) for r in rows} == {1, 2, 3, 4}
+    assert min(-float(r[4]) for r in rows if r[0] == "6000000") > 1.0   # all four took off
+
+
 def test_a_mavsdk_mission_on_vehicle_37_of_100_over_two_processes():
     with live_vehicle("--processes", "2", count=100, speed_factor=2.0) as v:
         assert len(v.ready_lines) == 100

@@ -17,6 +17,7 @@ from sitl.engine.clock_control import UNLIMITED, ClockControl
 from sitl.engine.loop import Engine, HookOrder, TickHook
 from sitl.engine.simulation import Simulation, StepHook
 from sitl.links.channels import Announcer, ChannelReport
+from sitl.links.mavlink.tick_payloads import SimulationColumns
 from sitl.links.mavlink.link import MavlinkLink
 from sitl.links.supervisor import Supervisor
 
@@ -46,6 +47,8 @@ class Runtime:
         for link in links:   # each link reads its vehicle's notices for itself
             self._by_vehicle.setdefault(link.vehicle, []).append(
                 (link, engine.ports[link.vehicle].notices()))
+        # a swarm's high-rate payloads, every vehicle's at once (one context per vehicle)
+        self._columns = SimulationColumns(self.sim, {link.vehicle: link.ctx for link in links})
         engine.add_tick_hook(self._publish, HookOrder.LINKS)
         # server threads (network, control port) are supervised: one that dies is restarted
         # and says so on every vehicle; every other input channel reports its counters
@@ -104,6 +107,7 @@ class Runtime:
         """Tick hook: every link sends what is due, runs its services' timers and tells the
         vehicle's new notices and mission events."""
         t_us = sim.t_us
+        tick = self._columns.tick()
         for i, links in self._by_vehicle.items():
             cache: list = []
 
@@ -115,7 +119,7 @@ class Runtime:
             built: dict = {}   # this tick's messages, shared by the vehicle's links
             for link, reader in links:
                 if link.due(t_us):
-                    link.on_tick(t_us, snapshot, built)
+                    link.on_tick(t_us, snapshot, built, tick)
                 for hook in link.tick_hooks:
                     hook(t_us, snapshot)
                 if reader.waiting:

@@ -81,7 +81,7 @@ class ActionService:
 
     def _takeoff(self, args: CommandArgs) -> int:
         """param7 / z: altitude AMSL (NaN: the vehicle's takeoff altitude)."""
-        z, snap = args.z, self.link.last_snapshot
+        z, snap = args.z, self.port.snapshot()
         alt = None
         if z == z and snap is not None:
             alt = float(z) - snap.home_alt_m
@@ -171,7 +171,7 @@ class ActionService:
                 ) -> tuple[float, float, float]:
         """NED metres about the origin of a geodetic point (alt in `frame`; NaN: d NaN)."""
         c = self.link.ctx
-        snap = self.link.last_snapshot
+        snap = self.port.snapshot()
         if alt != alt:
             alt_amsl = math.nan
         elif frame in (mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):

@@ -162,7 +162,7 @@ class OffboardService:
     def handle(self, msg: mav.MAVLink_message) -> None:
         """Decode a setpoint and hand it to the port (counting clamps), or refuse it."""
         link = self.link
-        snap = link.last_snapshot or self.port.snapshot()
+        snap = self.port.snapshot()   # now: body offsets are from where it is
         mid = msg.get_msgId()
         if mid == mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED:
             row = decode_local(msg, snap)

@@ -16,6 +16,8 @@ from pymavlink.dialects.v20 import common as mav
 
 from sitl.autopilot.modes import FlightMode
 from sitl.engine.snapshot import VehicleSnapshot
+from sitl.links.mavlink.batch import BATCHED
+from sitl.links.mavlink.tick_payloads import TickPayloads
 from sitl.links.mavlink.messages import BUILDERS, DEFAULT_RATES_HZ, LinkProfile
 from sitl.links.mavlink.payloads import PACKERS
 from sitl.links.mavlink.services.base import (
@@ -83,14 +85,16 @@ class StreamService:
         """Is any stream (or the first snapshot) due at sim time t_us?"""
         return t_us >= self._earliest_due_us or self.last_snapshot is None
 
-    def send_due(self, t_us: int, snapshot: SnapshotFn, built: Built | None = None) -> None:
+    def send_due(self, t_us: int, snapshot: SnapshotFn, built: Built | None = None,
+                 tick: TickPayloads | None = None) -> None:
         """Send every stream that is due at sim time t_us (simulation thread); a heartbeat
         first when one second of sim time passed or arming, the mode or the status changed.
         The runtime calls it when ``due(t_us)`` (called otherwise it finds nothing to send).
 
         ``built`` caches this tick's messages across the vehicle's links; the due packets join
         the link's pending datagram (MAVLink allows several packets per datagram), which the
-        runtime flushes.
+        runtime flushes.  With ``tick`` (a swarm's batched payloads) an unsigned link takes
+        the high-rate payloads from it, and a snapshot only when something else needs one.
         """
         next_due = self._next_due_us
         due = []
@@ -101,26 +105,35 @@ class StreamService:
                 due.append(mid)
             elif earliest is None or nd < earliest:
                 earliest = nd
-        snap = None
         beat = t_us >= self._next_heartbeat_us
-        if due or beat or self.last_snapshot is None:
-            snap = snapshot()
-            state = (snap.armed, snap.mode, snap.failsafe, snap.crashed)
+        if tick is not None and self.link.signing_key is not None:
+            tick = None   # signed frames are packed from messages (their own path)
+        if tick is None:
+            snap = snapshot() if due or beat or self.last_snapshot is None else None
+            state = None if snap is None else (snap.armed, snap.mode, snap.failsafe, snap.crashed)
+        else:
+            state = tick.state(self.link.vehicle)
+            snap = snapshot() if beat or self.last_snapshot is None or state != \
+                self._last_state or not BATCHED.issuperset(due) else None
+        if state is not None:
             changed = state != self._last_state
             self._last_state = state
-            self.last_snapshot = snap
+            if snap is not None:
+                self.last_snapshot = snap
             if changed or beat:   # every second of sim time (as PX4 in lockstep), and at
                 # once when arming, the mode or the system status changed
                 self.link.send_heartbeat(snap)
                 self._next_heartbeat_us = t_us + HEARTBEAT_INTERVAL_US
-        if due and snap is not None:
-            earliest = self._send(t_us, due, snap, built if built is not None else {}, earliest)
+        if due:
+            earliest = self._send(t_us, due, snap or snapshot, built if built is not None
+                                  else {}, earliest, tick)
         nxt = self._next_heartbeat_us
         self._earliest_due_us = nxt if earliest is None or nxt < earliest else earliest
 
-    def _send(self, t_us: int, due: list[int], snap: VehicleSnapshot, cache: Built,
-              earliest: int | None) -> int | None:
-        """Reschedule and send the due streams; the earliest next due time."""
+    def _send(self, t_us: int, due: list[int], snap: VehicleSnapshot | SnapshotFn,
+              cache: Built, earliest: int | None, tick: TickPayloads | None) -> int | None:
+        """Reschedule and send the due streams; the earliest next due time.  ``snap`` is the
+        tick's snapshot, or the function that takes it (when only batched payloads were due)."""
         link = self.link
         intervals, next_due = self.intervals_us, self._next_due_us
         encoder, queue, tlog, ctx = link.encoder, link.queue, link.tlog, link.ctx
@@ -133,12 +146,20 @@ class StreamService:
                 if earliest is None or nxt < earliest:
                     earliest = nxt
                 if signed:   # the signature covers the sequence number: no resequencing
+                    if not isinstance(snap, tuple):
+                        snap = snap()
                     buf = encoder.encode(BUILDERS[mid](snap, ctx))
                 elif (entry := cache.get(mid)) is not None:   # sent on another link this
                     buf = encoder.resequence(entry[1], entry[0])   # tick: a new seq only
-                else:   # the payload packed from the snapshot, no message object
-                    crc_extra, pack = PACKERS[mid]
-                    buf = encoder.frame(mid, crc_extra, pack(snap, ctx))
+                else:   # the payload packed without a message object (batched, or from
+                    crc_extra, pack = PACKERS[mid]   # the snapshot)
+                    payload = tick.payload(mid, link.vehicle) if tick is not None \
+                        and mid in BATCHED else None
+                    if payload is None:
+                        if not isinstance(snap, tuple):
+                            snap = snap()
+                        payload = pack(snap, ctx)
+                    buf = encoder.frame(mid, crc_extra, payload)
                     cache[mid] = (crc_extra, buf)
                 queue(buf)
                 if tlog is not None:
