@@ -49,6 +49,8 @@ class Runtime:
                 (link, engine.ports[link.vehicle].notices()))
         # a swarm's high-rate payloads, every vehicle's at once (one context per vehicle)
         self._columns = SimulationColumns(self.sim, {link.vehicle: link.ctx for link in links})
+        if links:
+            self._columns.warm_up()
         engine.add_tick_hook(self._publish, HookOrder.LINKS)
         # server threads (network, control port) are supervised: one that dies is restarted
         # and says so on every vehicle; every other input channel reports its counters

@@ -70,6 +70,13 @@ class SimulationColumns:
     def tick(self) -> TickPayloads:
         return TickPayloads(self)
 
+    def warm_up(self) -> None:
+        """Load (or, the first time after installing, compile: seconds) every kernel now,
+        before the vehicles say they are ready, not at their first streaming tick."""
+        tick = self.tick()
+        for mid in BATCHED:
+            tick.payload(mid, 0)
+
     def columns(self) -> Columns:
         """The arrays as they are now (the snapshot's home: ``home_alt_m()``, when needed)."""
         sim = self.sim
