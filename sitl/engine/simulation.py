@@ -27,7 +27,7 @@ from sitl.physics.state import P_GRAVITY, POS_E, POS_N, STATE_DIM, VEL
 from sitl.sensors.battery import Battery
 from sitl.sensors.faults import FailureType
 from sitl.sensors.geo import ned_to_geodetic
-from sitl.sensors.suite import SensorSuite
+from sitl.sensors.suite import SensorSuite, differentiate
 from sitl.engine.snapshot import VehicleSnapshot
 
 # A callback run once per physics step (for per-step logs); it receives the simulation.
@@ -190,9 +190,8 @@ class Simulation:
             self.phase += k
             if self.phase == self.control_div:
                 self.phase = 0
-                vel = self.bodies.state[:, VEL]
-                self._accel_ned[:] = (vel - self._prev_vel) / (self.control_dt_us * 1e-6)
-                self._prev_vel[:] = vel
+                differentiate(self.bodies.state[:, VEL], self._prev_vel,
+                              self.control_dt_us * 1e-6, self._accel_ned)
 
     def _control_phase(self) -> None:
         dt_ctrl_s = self.control_dt_us * 1e-6

@@ -33,6 +33,15 @@ class SensorRates:
     mag_us: int = 20_000
 
 
+@njit(cache=True, inline="always")
+def _to_body(w: float, x: float, y: float, z: float, a: float, b: float, c: float
+             ) -> tuple[float, float, float]:
+    """R^T (a, b, c) for the attitude quaternion (w, x, y, z)."""
+    return ((1 - 2 * (y * y + z * z)) * a + 2 * (x * y + w * z) * b + 2 * (x * z - w * y) * c,
+            2 * (x * y - w * z) * a + (1 - 2 * (x * x + z * z)) * b + 2 * (y * z + w * x) * c,
+            2 * (x * z + w * y) * a + 2 * (y * z - w * x) * b + (1 - 2 * (x * x + y * y)) * c)
+
+
 @njit(cache=True)
 def body_from_ned(q: np.ndarray, v_ned: np.ndarray) -> np.ndarray:
     """R^T v for rows of quaternions q (N, 4) and vectors v (N, 3) (or one v (3,) for all)."""
@@ -40,15 +49,39 @@ def body_from_ned(q: np.ndarray, v_ned: np.ndarray) -> np.ndarray:
     out = np.empty((n, 3))
     one = v_ned.ndim == 1
     for i in range(n):
-        w, x, y, z = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
         if one:
             a, b, c = v_ned[0], v_ned[1], v_ned[2]
         else:
             a, b, c = v_ned[i, 0], v_ned[i, 1], v_ned[i, 2]
-        out[i, 0] = (1 - 2 * (y * y + z * z)) * a + 2 * (x * y + w * z) * b + 2 * (x * z - w * y) * c
-        out[i, 1] = 2 * (x * y - w * z) * a + (1 - 2 * (x * x + z * z)) * b + 2 * (y * z + w * x) * c
-        out[i, 2] = 2 * (x * z + w * y) * a + 2 * (y * z - w * x) * b + (1 - 2 * (x * x + y * y)) * c
+        out[i, 0], out[i, 1], out[i, 2] = _to_body(q[i, 0], q[i, 1], q[i, 2], q[i, 3], a, b, c)
     return out
+
+
+_Q_W, _W_X = QUAT.start, OMEGA.start
+
+
+@njit(cache=True)
+def _imu(truth: np.ndarray, gyro_bias: np.ndarray, accel_ned_mps2: np.ndarray,
+         gravity_mps2: np.ndarray, gyro_out: np.ndarray, accel_out: np.ndarray) -> None:
+    """Noise-free gyro (body rate plus bias) and accelerometer (specific force in FRD) of
+    every vehicle, one call per control tick."""
+    for i in range(truth.shape[0]):
+        for k in range(3):
+            gyro_out[i, k] = truth[i, _W_X + k] + gyro_bias[i, k]
+        accel_out[i, 0], accel_out[i, 1], accel_out[i, 2] = _to_body(
+            truth[i, _Q_W], truth[i, _Q_W + 1], truth[i, _Q_W + 2], truth[i, _Q_W + 3],
+            accel_ned_mps2[i, 0], accel_ned_mps2[i, 1], accel_ned_mps2[i, 2] - gravity_mps2[i])
+
+
+@njit(cache=True)
+def differentiate(vel: np.ndarray, prev_vel: np.ndarray, dt_s: float, accel_out: np.ndarray
+                  ) -> None:
+    """accel_out = (vel - prev_vel) / dt_s, then prev_vel = vel (the accelerometer's input
+    over one control period)."""
+    for i in range(vel.shape[0]):
+        for k in range(3):
+            accel_out[i, k] = (vel[i, k] - prev_vel[i, k]) / dt_s
+            prev_vel[i, k] = vel[i, k]
 
 
 def pressure_pa(alt_amsl_m: np.ndarray) -> np.ndarray:
@@ -105,10 +138,8 @@ class SensorSuite:
         nz = self.noise
         on = nz.noise
         q = truth[:, QUAT]
-        self.gyro_frd_radps[:] = truth[:, OMEGA] + self.gyro_bias_frd_radps
-        specific_ned = accel_ned_mps2.copy()
-        specific_ned[:, 2] -= gravity_mps2
-        self.accel_frd_mps2[:] = body_from_ned(q, specific_ned)
+        _imu(truth, self.gyro_bias_frd_radps, accel_ned_mps2, gravity_mps2,
+             self.gyro_frd_radps, self.accel_frd_mps2)
         if on:
             draws = self._rng_imu.standard_normal((self.n, 6))
             self.gyro_frd_radps += nz.gyro_noise * draws[:, :3]
