@@ -11,7 +11,7 @@ import math
 import numpy as np
 from numba import njit
 
-from sitl.autopilot.mixer import mix
+from sitl.autopilot.mixer import MIX_WORK_ROWS, mix_into
 from sitl.autopilot.setpoint import (
     C_DIM, C_PREV_VALID, G_ATT_P, G_POS_P, G_RATE_D, G_RATE_I, G_RATE_INT_LIM, G_RATE_MAX,
     G_RATE_P, G_THR_MAX, G_THR_MIN, G_TILT_MAX, G_VEL_D, G_VEL_I, G_VEL_MAX_DN, G_VEL_MAX_UP,
@@ -227,13 +227,12 @@ def _attitude_from_thrust(x: np.ndarray, s: np.ndarray, bz0: float, bz1: float, 
 @njit(cache=True)
 def _trajectory(x: np.ndarray, s: np.ndarray, g: np.ndarray, c: np.ndarray, o: np.ndarray,
                 m: float, grav: float, t_max: float, valid: bool, dt_s: float,
-                qd: np.ndarray) -> float:
+                qd: np.ndarray, work: np.ndarray) -> float:
     """Position/velocity/acceleration setpoint -> attitude setpoint (into qd) and the
-    collective thrust (returned, N)."""
-    vsp = np.empty(3)
+    collective thrust (returned, N); work: three scratch rows of 3."""
+    vsp, acc, err = work[0], work[1], work[2]
     _velocity_demand(x, s, g, vsp)
-    acc = np.empty(3)
-    err = np.zeros(3)
+    err[:] = 0.0
     _acceleration_demand(x, s, g, c, o, vsp, valid, dt_s, acc, err)
     # --- acceleration -> thrust direction (tilt-limited) and collective thrust
     bz0, bz1, bz2 = -acc[0], -acc[1], grav
@@ -263,10 +262,10 @@ def _trajectory(x: np.ndarray, s: np.ndarray, g: np.ndarray, c: np.ndarray, o: n
 def _rate_control(x: np.ndarray, g: np.ndarray, c: np.ndarray, p: np.ndarray,
                   rates_sp: np.ndarray, valid: bool, dt_s: float, mix_m: np.ndarray, nr: int,
                   thrust: float, speed_min: float, speed_max: float, rotor_out: np.ndarray,
-                  o: np.ndarray) -> None:
-    """Rate PID (D on the measured rate) -> torque demand -> mixer -> rotor speeds."""
-    ang = np.empty(3)
-    rerr = np.empty(3)
+                  o: np.ndarray, work: np.ndarray, mix_work: np.ndarray) -> None:
+    """Rate PID (D on the measured rate) -> torque demand -> mixer -> rotor speeds; work:
+    two scratch rows of 3, mix_work the mixer's."""
+    ang, rerr = work[3], work[4]
     for j in range(3):
         w = x[WX + j]
         rerr[j] = rates_sp[j] - w
@@ -277,7 +276,8 @@ def _rate_control(x: np.ndarray, g: np.ndarray, c: np.ndarray, p: np.ndarray,
     tx = ang[0] * p[P_IXX]
     ty = ang[1] * p[P_IYY]
     tz = ang[2] * p[P_IZZ]
-    sat_rp, sat_yaw = mix(mix_m, nr, thrust, tx, ty, tz, speed_min, speed_max, rotor_out)
+    sat_rp, sat_yaw = mix_into(mix_m, nr, thrust, tx, ty, tz, speed_min, speed_max, rotor_out,
+                               mix_work)
     for j in range(3):
         if (j < 2 and sat_rp) or (j == 2 and sat_yaw):
             continue  # anti-windup: do not integrate into saturation
@@ -308,6 +308,8 @@ def update(est: np.ndarray, sp: np.ndarray, gains: np.ndarray, params: np.ndarra
     rates_sp = np.empty(3)
     q = np.empty(4)
     qd = np.empty(4)
+    work = np.empty((5, 3))   # scratch of the cascade, reused by every vehicle
+    mix_work = np.empty((MIX_WORK_ROWS, mix_m.shape[1]))
     for i in range(est.shape[0]):
         x = est[i]
         s = sp[i]
@@ -330,7 +332,7 @@ def update(est: np.ndarray, sp: np.ndarray, gains: np.ndarray, params: np.ndarra
         yawrate_ff = 0.0
         if kind == K_TRAJ:
             thrust = _trajectory(x, s, g, c, o, params[i, P_MASS], params[i, P_GRAVITY], t_max,
-                                 valid, dt_s, qd)
+                                 valid, dt_s, qd, work)
             yr = s[SP_YAWRATE]
             yawrate_ff = yr if _finite(yr) else 0.0
         elif kind == K_ATT:
@@ -352,4 +354,4 @@ def update(est: np.ndarray, sp: np.ndarray, gains: np.ndarray, params: np.ndarra
             rates_sp[j] = min(g[_G_RM + j], max(-g[_G_RM + j], rates_sp[j]))
             o[_O_RATES + j] = rates_sp[j]
         _rate_control(x, g, c, params[i], rates_sp, valid, dt_s, mix_m[i], nr, thrust,
-                      speed_min[i], speed_max[i], rotor_out[i], o)
+                      speed_min[i], speed_max[i], rotor_out[i], o, work, mix_work)

@@ -45,6 +45,9 @@ def _yaw_fraction(s, sy, n, lo, hi):
     return a_hi if a_lo <= a_hi else -1.0
 
 
+MIX_WORK_ROWS = 5   # mix_into's scratch rows
+
+
 @njit(cache=True)
 def mix(mix_m: np.ndarray, n: int, thrust_n: float, tx: float, ty: float, tz: float,
         speed_min: float, speed_max: float, out_speed: np.ndarray) -> tuple:
@@ -52,13 +55,19 @@ def mix(mix_m: np.ndarray, n: int, thrust_n: float, tx: float, ty: float, tz: fl
 
     mix_m is the (R, 4) inverse allocation: s = mix_m @ [thrust, tx, ty, tz].
     """
+    return mix_into(mix_m, n, thrust_n, tx, ty, tz, speed_min, speed_max, out_speed,
+                    np.empty((MIX_WORK_ROWS, n)))
+
+
+@njit(cache=True)
+def mix_into(mix_m: np.ndarray, n: int, thrust_n: float, tx: float, ty: float, tz: float,
+             speed_min: float, speed_max: float, out_speed: np.ndarray, work: np.ndarray
+             ) -> tuple:
+    """``mix`` with its scratch rows given (work: (MIX_WORK_ROWS, >= n)), so a fleet's
+    control tick allocates nothing per vehicle."""
     lo = speed_min * speed_min
     hi = speed_max * speed_max
-    s = np.empty(n)
-    rp = np.empty(n)
-    b0 = np.empty(n)
-    sy = np.empty(n)
-    trial = np.empty(n)
+    s, rp, b0, sy, trial = work[0], work[1], work[2], work[3], work[4]
     for k in range(n):
         b0[k] = mix_m[k, 0]
         s[k] = mix_m[k, 0] * thrust_n
