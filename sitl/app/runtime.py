@@ -19,6 +19,7 @@ from sitl.engine.simulation import Simulation, StepHook
 from sitl.links.channels import Announcer, ChannelReport
 from sitl.links.mavlink.tick_payloads import SimulationColumns
 from sitl.links.mavlink.link import MavlinkLink
+from sitl.links.mavlink.stream_table import StreamTable, table_eligible
 from sitl.links.supervisor import Supervisor
 
 SELECT_TIMEOUT_S = 0.05
@@ -51,6 +52,9 @@ class Runtime:
         self._columns = SimulationColumns(self.sim, {link.vehicle: link.ctx for link in links})
         if links:
             self._columns.warm_up()
+        # the batched streams of the links that allow it: one kernel call per tick for all
+        fast = [link for link in links if table_eligible(link)]
+        self._table = StreamTable(fast, self._columns, self.sim.snapshot) if fast else None
         engine.add_tick_hook(self._publish, HookOrder.LINKS)
         # server threads (network, control port) are supervised: one that dies is restarted
         # and says so on every vehicle; every other input channel reports its counters
@@ -110,6 +114,8 @@ class Runtime:
         vehicle's new notices and mission events."""
         t_us = sim.t_us
         tick = self._columns.tick()
+        if self._table is not None:
+            self._table.emit(t_us, tick)
         for i, links in self._by_vehicle.items():
             cache: list = []
 
@@ -120,7 +126,7 @@ class Runtime:
 
             built: dict = {}   # this tick's messages, shared by the vehicle's links
             for link, reader in links:
-                if link.due(t_us):
+                if link.due(t_us, tick):
                     link.on_tick(t_us, snapshot, built, tick)
                 for hook in link.tick_hooks:
                     hook(t_us, snapshot)
@@ -144,6 +150,8 @@ class Runtime:
             link.on_tick(sim.t_us, lambda i=link.vehicle: sim.snapshot(i))
             if link.last_snapshot is not None:
                 link.send_heartbeat(link.last_snapshot)
+        if self._table is not None:
+            self._table.emit(sim.t_us, self._columns.tick())
         clock.start(sim.t_us, sim.physics_steps)
         while not self.stop_event.is_set():
             engine.drain_inbox()  # also while paused: commands are answered, links stay alive

@@ -10,6 +10,7 @@ sequence number per packet as ``MAVLink.send`` would.
 from __future__ import annotations
 
 import struct
+from typing import Any
 
 from fastcrc.crc16 import mcrf4xx
 from pymavlink.dialects.v20 import common as mav
@@ -60,10 +61,31 @@ class Encoder(mav.MAVLink):
     """A MAVLink 2 encoder for one link: ``encode(msg)`` returns the packet, seq advanced."""
 
     sitl_fast = True
+    _seqs: Any = None   # with bind_sequence: the array the sequence number lives in
+    _slot = 0
 
     def __init__(self, sysid: int, compid: int) -> None:
         super().__init__(None, srcSystem=sysid, srcComponent=compid)
         share_unpackers(self)
+
+    @property   # type: ignore[override]
+    def seq(self) -> int:
+        """The next packet's sequence number."""
+        seqs = self._seqs
+        return self._seq if seqs is None else int(seqs[self._slot])
+
+    @seq.setter
+    def seq(self, value: int) -> None:
+        if self._seqs is None:
+            self._seq = value
+        else:
+            self._seqs[self._slot] = value
+
+    def bind_sequence(self, seqs: Any, slot: int) -> None:
+        """Keep the sequence number in seqs[slot] from now on (a compiled framer that
+        sends on this link's behalf advances it there)."""
+        seqs[slot] = self.seq
+        self._seqs, self._slot = seqs, slot
 
     def encode(self, msg: mav.MAVLink_message) -> bytes:
         buf = msg.pack(self)

@@ -122,6 +122,22 @@ class MavlinkLink:
             self.pending_since_s = time.monotonic()
         pending += buf
 
+    def queue_block(self, block: Any, packets: int, now_s: float) -> None:
+        """Caller holds the lock: add a block of whole packets (a stream table's frames of
+        one tick, at most MAX_DATAGRAM bytes) as ``queue`` adds one; count them sent."""
+        pending = self.pending
+        if pending and len(pending) + len(block) > MAX_DATAGRAM:
+            self.endpoint.send(bytes(pending))
+            pending.clear()
+        if not pending:
+            self.pending_since_s = now_s
+        pending += block
+        self.stats["tx"] += packets
+
+    def attach_stream_table(self, table: Any, slot: int) -> None:
+        """From now on table sends this link's batched streams (slot: its row there)."""
+        self._streams.attach(table, slot)
+
     def flush(self) -> None:
         """Send the pending packets now (any thread)."""
         with self.lock:

@@ -16,15 +16,17 @@ class TickPayloads:
     """One control tick's batched payloads of every vehicle, each message type packed on its
     first request, and the vehicles' link states (simulation thread, during the tick)."""
 
-    __slots__ = ("_source", "_columns", "_rows")
+    __slots__ = ("_source", "_columns", "_rows", "_states")
 
     def __init__(self, source: "SimulationColumns") -> None:
         self._source = source
         self._columns: Columns | None = None
         self._rows: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._states: dict[int, tuple] = {}
 
-    def payload(self, msg_id: int, i: int) -> bytes | None:
-        """Vehicle i's payload of batched message msg_id (None: build it from the snapshot)."""
+    def rows(self, msg_id: int) -> tuple[np.ndarray, np.ndarray]:
+        """Every vehicle's payload of batched message msg_id this tick: (N, size) bytes and
+        which rows hold one (packed on the first call of the tick)."""
         entry = self._rows.get(msg_id)
         if entry is None:
             source = self._source
@@ -34,14 +36,21 @@ class TickPayloads:
                 self._columns.home_alt_m = source.home_alt_m()
             entry = self._rows[msg_id] = pack_rows(msg_id, self._columns,
                                                    source.buffers[msg_id])
-        rows, ok = entry
+        return entry
+
+    def payload(self, msg_id: int, i: int) -> bytes | None:
+        """Vehicle i's payload of batched message msg_id (None: build it from the snapshot)."""
+        rows, ok = self.rows(msg_id)
         return rows[i].tobytes() if ok[i] else None
 
     def state(self, i: int) -> tuple:
         """What a HEARTBEAT tells of vehicle i (armed, mode, failsafe, crashed), as its
         snapshot would."""
-        ap = self._source.autopilots[i]
-        return (ap.armed, ap.mode, ap.in_failsafe, ap.crashed)
+        state = self._states.get(i)
+        if state is None:
+            ap = self._source.autopilots[i]
+            state = self._states[i] = (ap.armed, ap.mode, ap.in_failsafe, ap.crashed)
+        return state
 
 
 _GPI = mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT

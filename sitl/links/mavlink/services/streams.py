@@ -3,7 +3,9 @@ MAV_CMD_SET_MESSAGE_INTERVAL), the due messages of a tick packed into few datagr
 one-off answers of MAV_CMD_REQUEST_MESSAGE / REQUEST_AUTOPILOT_CAPABILITIES.
 
 This is the hot path of ``sitl run``: the runtime calls ``link.due`` (this ``due``) every
-control period and ``link.on_tick`` (this ``send_due``) when something is due.
+control period and ``link.on_tick`` (this ``send_due``) when something is due.  On a link a
+stream table serves (stream_table.py), the batched messages are scheduled and sent there and
+this service keeps their intervals, the other streams and the HEARTBEAT.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from sitl.links.mavlink.services.base import (
 
 if TYPE_CHECKING:
     from sitl.links.mavlink.link import MavlinkLink
+    from sitl.links.mavlink.stream_table import StreamTable
 
 HEARTBEAT_INTERVAL_US = 1_000_000   # of sim time (the network thread adds a wall-clock floor)
 # this tick's unsigned packets of one vehicle by message id, (crc_extra, packet): the vehicle's
@@ -53,6 +56,9 @@ class StreamService:
         self.last_snapshot: VehicleSnapshot | None = None
         self._last_state: tuple[bool, FlightMode, bool, bool] | None = None
         self._next_heartbeat_us = 0
+        self._table: StreamTable | None = None   # sends the batched streams, once attached
+        self._slot = -1
+        self._loop: tuple[int, ...] = ()         # with a table: the streams scheduled here
         self.commands = {
             mav.MAV_CMD_SET_MESSAGE_INTERVAL: self._set_interval,
             mav.MAV_CMD_REQUEST_MESSAGE: self._request_message,
@@ -80,10 +86,29 @@ class StreamService:
             self.intervals_us.pop(msg_id, None)
             self._next_due_us.pop(msg_id, None)
         self._earliest_due_us = 0
+        self._to_table(msg_id)
 
-    def due(self, t_us: int) -> bool:
-        """Is any stream (or the first snapshot) due at sim time t_us?"""
-        return t_us >= self._earliest_due_us or self.last_snapshot is None
+    def attach(self, table: StreamTable, slot: int) -> None:
+        """From now on table schedules and sends this link's batched streams (row slot)."""
+        self._table, self._slot = table, slot
+        self._to_table(None)
+
+    def _to_table(self, msg_id: int | None) -> None:
+        """Tell the table of msg_id's interval (None: of every batched message's)."""
+        table = self._table
+        if table is None:
+            return
+        for mid in BATCHED if msg_id is None else BATCHED & {msg_id}:
+            table.set_interval(self._slot, mid, self.intervals_us.get(mid, 0))
+            self._next_due_us.pop(mid, None)
+        self._loop = tuple(mid for mid in self.intervals_us if mid not in BATCHED)
+
+    def due(self, t_us: int, tick: TickPayloads | None = None) -> bool:
+        """Is any stream (or the first snapshot) due at sim time t_us, or, with a table (the
+        batched streams go there), has what the HEARTBEAT tells changed?"""
+        return t_us >= self._earliest_due_us or self.last_snapshot is None or (
+            tick is not None and self._table is not None
+            and tick.state(self.link.vehicle) != self._last_state)
 
     def send_due(self, t_us: int, snapshot: SnapshotFn, built: Built | None = None,
                  tick: TickPayloads | None = None) -> None:
@@ -99,7 +124,7 @@ class StreamService:
         next_due = self._next_due_us
         due = []
         earliest = None   # of the streams not due now (the due ones are rescheduled below)
-        for mid in self.intervals_us:
+        for mid in self.intervals_us if self._table is None else self._loop:
             nd = next_due.get(mid, t_us)
             if nd <= t_us:
                 due.append(mid)
@@ -185,6 +210,7 @@ class StreamService:
         else:
             self.intervals_us[msg_id] = max(1, int(interval_us))
             self._next_due_us.pop(msg_id, None)
+        self._to_table(msg_id)
         return mav.MAV_RESULT_ACCEPTED
 
     def _request_message(self, args: CommandArgs) -> int | Reply:
