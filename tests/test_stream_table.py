@@ -15,11 +15,13 @@ import pytest
 from pymavlink.dialects.v20 import common as mav
 
 from sitl.app.vehicles import LinkPorts, RunOptions, build_runtime
+from sitl.engine.loop import HookOrder
 from sitl.links.mavlink.batch import BATCHED, pack_rows
 from sitl.links.mavlink.codec import Encoder
 from sitl.links.mavlink.frames import write_frame
 from sitl.links.mavlink.payloads import PACKERS
 from sitl.links.mavlink.stream_table import BLOCK_BYTES
+from sitl.physics.state import YAW
 from sitl.testing.vehicle import free_udp_port_blocks
 from test_payload_batch import _random_cases, columns_of
 
@@ -53,8 +55,10 @@ def _packets(datagrams: list[bytes]) -> dict[tuple[int, int], list[mav.MAVLink_m
     return out
 
 
-def _stream(tmp_path, with_tlog: bool) -> dict[tuple[int, int], list[mav.MAVLink_message]]:
-    """Two vehicles run 1.5 s of sim time in free run, links to sockets here: every packet."""
+def _stream(tmp_path, with_tlog: bool, hook=None
+            ) -> dict[tuple[int, int], list[mav.MAVLink_message]]:
+    """Two vehicles run 1.5 s of sim time in free run, links to sockets here: every packet
+    (hook: a tick hook run just before the links')."""
     api, api_local, gcs_local, gcs = free_udp_port_blocks(4, 2)
     socks = []
     for port in (api, api + 1, gcs):
@@ -66,6 +70,8 @@ def _stream(tmp_path, with_tlog: bool) -> dict[tuple[int, int], list[mav.MAVLink
     runtime, _ = build_runtime(RunOptions(
         count=2, free_run=True, duration_s=1.5, ports=LinkPorts(api, api_local, gcs, gcs_local),
         log_dir=tmp_path if with_tlog else None))
+    if hook is not None:
+        runtime.add_tick_hook(hook, HookOrder.LINKS - 1)
     datagrams: list[tuple[int, bytes]] = []
     done = threading.Event()
 
@@ -123,3 +129,24 @@ def test_a_swarms_table_streams_the_packets_of_the_per_packet_path(tmp_path):
     for key in api_a:
         n = sum(m.get_msgId() == mav.MAVLINK_MSG_ID_ATTITUDE for m in table[key])
         assert 150 <= n <= 152, n
+
+
+def test_a_row_the_batch_cannot_pack_goes_out_built_from_the_snapshot(tmp_path):
+    """Vehicle 1's yaw unknown for one tick (a NaN the batch does not pack) at 0.512 s, when
+    of the messages with a yaw only the API link's ATTITUDE (100 Hz, due at 0.51 s) goes
+    out: it still goes out, built from the snapshot (yaw NaN), in sequence with the rest."""
+    def unknown_yaw(sim) -> None:
+        if sim.t_us == 512_000:
+            sim.estimator.estimate[0, YAW] = float("nan")
+
+    packets = _stream(tmp_path, with_tlog=False, hook=unknown_yaw)
+    gcs = max(port for port, _ in packets)
+    for (port, sysid), msgs in packets.items():
+        seqs = [m.get_seq() for m in msgs]
+        assert all((b - a) % 256 == 1 for a, b in zip(seqs, seqs[1:]))
+        at = [m for m in msgs if m.get_type() == "ATTITUDE" and m.time_boot_ms == 512]
+        if port == gcs:   # 50 Hz there: none at 0.512 s
+            assert not at
+            continue
+        assert len(at) == 1, (port, sysid)
+        assert (at[0].yaw != at[0].yaw) == (sysid == 1), (port, sysid, at[0].yaw)

@@ -29,6 +29,17 @@ SELECT_TIMEOUT_S = 0.05
 HOLD_S = 0.001
 
 
+def _once(sim: Simulation, i: int):
+    """A function returning vehicle i's snapshot, taken on the first call."""
+    cache: list = []
+
+    def snapshot():
+        if not cache:
+            cache.append(sim.snapshot(i))
+        return cache[0]
+    return snapshot
+
+
 class Runtime:
     """Owns the threads around one Engine and its MAVLink links."""
 
@@ -117,21 +128,19 @@ class Runtime:
         if self._table is not None:
             self._table.emit(t_us, tick)
         for i, links in self._by_vehicle.items():
-            cache: list = []
-
-            def snapshot(i: int = i, cache: list = cache):
-                if not cache:
-                    cache.append(sim.snapshot(i))
-                return cache[0]
-
+            snapshot = None   # the vehicle's snapshot of this tick, taken once if needed
             built: dict = {}   # this tick's messages, shared by the vehicle's links
             for link, reader in links:
-                if link.due(t_us, tick):
-                    link.on_tick(t_us, snapshot, built, tick)
-                for hook in link.tick_hooks:
-                    hook(t_us, snapshot)
-                if reader.waiting:
-                    link.notify(reader.take(), snapshot)
+                due = link.due(t_us, tick)
+                if due or link.tick_hooks or reader.waiting:
+                    if snapshot is None:
+                        snapshot = _once(sim, i)
+                    if due:
+                        link.on_tick(t_us, snapshot, built, tick)
+                    for hook in link.tick_hooks:
+                        hook(t_us, snapshot)
+                    if reader.waiting:
+                        link.notify(reader.take(), snapshot)
         self._flush(self.clock.free_running)
 
     def _flush(self, hold: bool = False) -> None:

@@ -117,6 +117,12 @@ class Autopilot:
         """Has crash detection fired (until a reboot)?"""
         return self.failsafe.crashed
 
+    def link_state(self) -> tuple[bool, FlightMode, bool, bool]:
+        """(armed, mode, in_failsafe, crashed): what a HEARTBEAT tells, in one call (the
+        links ask every control period)."""
+        st, fs = self.state, self.failsafe
+        return (st.armed, st.mode, fs.active is not Action.NONE, fs.crash.crashed)
+
     @property
     def gps_ok(self) -> bool:
         """Is the position valid (no GPS loss longer than COM_POS_FS_DELAY)?"""

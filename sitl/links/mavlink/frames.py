@@ -73,12 +73,15 @@ def due_types(t_us: int, interval_us: np.ndarray, next_due_us: np.ndarray,
 
 @njit(cache=True)
 def emit(t_us, vehicle, sysid, compid, seq, interval_us, next_due_us, rows, ok, msg_ids,
-         crc_extras, out, fill, sent, fallback):
+         crc_extras, out, fill, sent, fallback, active):
     """Every link's due batched streams at t_us: rescheduled (PX4's fixed intervals, no
     burst after a gap), framed into out[j] (fill[j] bytes, sent[j] packets), seq[j] advanced.
     A payload the batch could not pack (not ok) is left to the caller: fallback[j, m].
-    Returns the earliest next due time over all links and messages."""
+    Returns (the earliest next due time over all links and messages, how many links have
+    packets: their indices are active[:that], how many fallbacks there are)."""
     earliest = NOT_DUE
+    n_active = 0
+    n_fallback = 0
     for j in range(interval_us.shape[0]):
         i = vehicle[j]
         pos = 0
@@ -99,6 +102,7 @@ def emit(t_us, vehicle, sysid, compid, seq, interval_us, next_due_us, rows, ok, 
             earliest = min(earliest, nxt)
             if not ok[m][i]:
                 fallback[j, m] = True
+                n_fallback += 1
                 continue
             pos = write_frame(out[j], pos, rows[m][i], msg_ids[m], crc_extras[m], s,
                               sysid[j], compid[j])
@@ -107,4 +111,7 @@ def emit(t_us, vehicle, sysid, compid, seq, interval_us, next_due_us, rows, ok, 
         seq[j] = s
         fill[j] = pos
         sent[j] = count
-    return earliest
+        if pos:
+            active[n_active] = j
+            n_active += 1
+    return earliest, n_active, n_fallback

@@ -57,6 +57,7 @@ class StreamTable:
         self._fill = np.zeros(n, np.int64)
         self._sent = np.zeros(n, np.int64)
         self._fallback = np.zeros((n, m), np.bool_)
+        self._active = np.zeros(n, np.int64)
         self._due = np.zeros(m, np.bool_)
         bufs = [columns.buffers[mid] for mid in MESSAGES]
         self._rows = tuple(b[2] for b in bufs)
@@ -67,13 +68,14 @@ class StreamTable:
         for j, link in enumerate(self.links):
             link.encoder.bind_sequence(self.seq, j)
             link.attach_stream_table(self, j)
-        self._call(-1)   # loads (or compiles) the kernels now: nothing is due before t = 0
+        # load (or compile) the kernels now: nothing is due before t = 0
+        due_types(-1, self.interval_us, self.next_due_us, self._due)
+        self._call(-1)
 
-    def _call(self, t_us: int) -> int:
-        due_types(t_us, self.interval_us, self.next_due_us, self._due)
+    def _call(self, t_us: int) -> tuple[int, int, int]:
         return emit(t_us, self.vehicle, self.sysid, self.compid, self.seq, self.interval_us,
                     self.next_due_us, self._rows, self._ok, self._msg_ids, self._crc_extras,
-                    self._out, self._fill, self._sent, self._fallback)
+                    self._out, self._fill, self._sent, self._fallback, self._active)
 
     def set_interval(self, slot: int, msg_id: int, interval_us: int) -> None:
         """Simulation thread: link slot streams msg_id every interval_us (0: not at all),
@@ -90,22 +92,20 @@ class StreamTable:
         if not due_types(t_us, self.interval_us, self.next_due_us, self._due):
             self.earliest_us = self._next_due()
             return
-        for m in np.flatnonzero(self._due):
-            tick.rows(MESSAGES[m])
+        for m, due in enumerate(self._due.tolist()):
+            if due:
+                tick.rows(MESSAGES[m])
         links = self.links
         for link in links:   # the sequence numbers are shared with the links' own sends
             link.lock.acquire()
         try:
-            self.earliest_us = emit(
-                t_us, self.vehicle, self.sysid, self.compid, self.seq, self.interval_us,
-                self.next_due_us, self._rows, self._ok, self._msg_ids, self._crc_extras,
-                self._out, self._fill, self._sent, self._fallback)
+            self.earliest_us, n_active, n_fallback = self._call(t_us)
             now = time.monotonic()
             out, fill, sent = self._out, self._fill, self._sent
-            for j in np.flatnonzero(fill).tolist():
+            for j in self._active[:n_active].tolist():
                 links[j].queue_block(out[j, :fill[j]].data, int(sent[j]), now)
-            if self._fallback.any():
-                self._send_fallbacks(t_us)
+            if n_fallback:
+                self._send_fallbacks()
         finally:
             for link in links:
                 link.lock.release()
@@ -114,7 +114,7 @@ class StreamTable:
         live = self.interval_us > 0
         return int(self.next_due_us[live].min()) if live.any() else NOT_DUE
 
-    def _send_fallbacks(self, t_us: int) -> None:
+    def _send_fallbacks(self) -> None:
         """The due payloads the batch could not pack, each built from its vehicle's snapshot
         (the links' locks are held)."""
         for j, m in zip(*np.nonzero(self._fallback)):

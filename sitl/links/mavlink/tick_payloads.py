@@ -48,8 +48,7 @@ class TickPayloads:
         snapshot would."""
         state = self._states.get(i)
         if state is None:
-            ap = self._source.autopilots[i]
-            state = self._states[i] = (ap.armed, ap.mode, ap.in_failsafe, ap.crashed)
+            state = self._states[i] = self._source.autopilots[i].link_state()
         return state
 
 
