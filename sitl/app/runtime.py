@@ -25,8 +25,12 @@ from sitl.links.supervisor import Supervisor
 SELECT_TIMEOUT_S = 0.05
 # free run: a link's pending packets go out once the oldest is this old (wall time), so at
 # 100x one datagram carries ~25 control periods' telemetry instead of one (each sendto costs
-# the sender ~10-19 us on loopback); on a paced clock they go every control period
+# the sender ~3-19 us on loopback); on a paced clock they go every control period.  A swarm
+# holds longer, HOLD_PER_LINK_S per link (up to MAX_HOLD_S): its flush round of one sendto
+# per link is what it shortens (100 vehicles: 4 ms, 1.3-1.5x the simulation rate of 1 ms)
 HOLD_S = 0.001
+HOLD_PER_LINK_S = 0.00002
+MAX_HOLD_S = 0.01
 
 
 def _once(sim: Simulation, i: int):
@@ -66,6 +70,7 @@ class Runtime:
         # the batched streams of the links that allow it: one kernel call per tick for all
         fast = [link for link in links if table_eligible(link)]
         self._table = StreamTable(fast, self._columns, self.sim.snapshot) if fast else None
+        self._hold_s = min(MAX_HOLD_S, max(HOLD_S, len(links) * HOLD_PER_LINK_S))
         engine.add_tick_hook(self._publish, HookOrder.LINKS)
         # server threads (network, control port) are supervised: one that dies is restarted
         # and says so on every vehicle; every other input channel reports its counters
@@ -144,10 +149,12 @@ class Runtime:
         self._flush(self.clock.free_running)
 
     def _flush(self, hold: bool = False) -> None:
-        """Send every link's pending packets; with `hold`, only those pending >= HOLD_S."""
+        """Send every link's pending packets; with `hold`, only those pending for the
+        runtime's hold time (free run: HOLD_S, longer for a swarm)."""
         now = time.monotonic() if hold else 0.0
+        hold_s = self._hold_s
         for link in self.links:
-            if link.pending and (not hold or now - link.pending_since_s >= HOLD_S):
+            if link.pending and (not hold or now - link.pending_since_s >= hold_s):
                 link.flush()
 
     def run(self) -> None:

@@ -113,7 +113,7 @@ class MavlinkLink:
     def queue(self, buf: bytes) -> None:
         """Caller holds the lock: add one packet to the pending datagram; a full datagram goes
         out first.  The runtime decides when the rest goes (``flush``): every control period
-        on a paced clock, every millisecond of wall time in free run."""
+        on a paced clock, every millisecond or so of wall time in free run."""
         pending = self.pending
         if pending and len(pending) + len(buf) > MAX_DATAGRAM:
             self.endpoint.send(bytes(pending))
