@@ -4,8 +4,9 @@ Threads: the network thread calls ``receive`` (parse, count, queue on the engine
 ``heartbeat_floor`` (the services' wall-clock timers); the simulation thread calls ``handle``
 (a queued message to the services registered for its id), ``due`` / ``on_tick`` (streams),
 the ``tick_hooks`` services asked for (``ticking``) and ``notify`` (the vehicle's events).
-Every send goes through one lock and one pending datagram (``queue``, ``flush``), so sequence
-numbers stay monotonic and packets leave in order; nothing here ever blocks.
+Every send goes through one lock (shared by the links a stream table serves) and one pending
+datagram (``queue``, ``flush``), so sequence numbers stay monotonic and packets leave in
+order; nothing here ever blocks.
 
 The link reaches the vehicle only through its VehiclePort; what each message means is up to
 the services (``sitl.links.mavlink.services``).

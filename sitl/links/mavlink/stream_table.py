@@ -12,6 +12,7 @@ sequence per link.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
@@ -53,7 +54,10 @@ class StreamTable:
         self.seq = np.zeros(n, np.int64)
         self.interval_us = np.zeros((n, m), np.int64)   # 0: not streamed
         self.next_due_us = np.zeros((n, m), np.int64)   # 0: due at the next tick
-        self._out = np.zeros((n, BLOCK_BYTES), np.uint8)
+        # each link's packets of the tick: a row of out, handed on as a memoryview of it
+        out = bytearray(n * BLOCK_BYTES)
+        self._out = np.frombuffer(out, np.uint8).reshape(n, BLOCK_BYTES)
+        self._views = [memoryview(out)[j * BLOCK_BYTES:(j + 1) * BLOCK_BYTES] for j in range(n)]
         self._fill = np.zeros(n, np.int64)
         self._sent = np.zeros(n, np.int64)
         self._fallback = np.zeros((n, m), np.bool_)
@@ -65,7 +69,11 @@ class StreamTable:
         self._msg_ids = np.array(MESSAGES, np.int64)
         self._crc_extras = np.array([PACKERS[mid][0] for mid in MESSAGES], np.int64)
         self.earliest_us = 0
+        # one lock for the links' sends: the kernel advances all their sequence numbers at
+        # once (reentrant: nothing that holds it can lock itself out)
+        self.lock = threading.RLock()
         for j, link in enumerate(self.links):
+            link.lock = self.lock
             link.encoder.bind_sequence(self.seq, j)
             link.attach_stream_table(self, j)
         # load (or compile) the kernels now: nothing is due before t = 0
@@ -95,20 +103,15 @@ class StreamTable:
         for m, due in enumerate(self._due.tolist()):
             if due:
                 tick.rows(MESSAGES[m])
-        links = self.links
-        for link in links:   # the sequence numbers are shared with the links' own sends
-            link.lock.acquire()
-        try:
+        links, views = self.links, self._views
+        with self.lock:
             self.earliest_us, n_active, n_fallback = self._call(t_us)
             now = time.monotonic()
-            out, fill, sent = self._out, self._fill, self._sent
+            fill, sent = self._fill, self._sent
             for j in self._active[:n_active].tolist():
-                links[j].queue_block(out[j, :fill[j]].data, int(sent[j]), now)
+                links[j].queue_block(views[j][:fill[j]], int(sent[j]), now)
             if n_fallback:
                 self._send_fallbacks()
-        finally:
-            for link in links:
-                link.lock.release()
 
     def _next_due(self) -> int:
         live = self.interval_us > 0
@@ -116,7 +119,7 @@ class StreamTable:
 
     def _send_fallbacks(self) -> None:
         """The due payloads the batch could not pack, each built from its vehicle's snapshot
-        (the links' locks are held)."""
+        (the lock is held)."""
         for j, m in zip(*np.nonzero(self._fallback)):
             link, mid = self.links[j], MESSAGES[m]
             crc_extra, pack = PACKERS[mid]
