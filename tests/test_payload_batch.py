@@ -119,6 +119,16 @@ def test_rows_a_builder_cannot_pack_are_marked():
     for snap in (fast, far):   # what the builder does with such a row
         with pytest.raises((ValueError, OverflowError, Exception)):
             _expected(gpi, snap, CTX)
+    # ALTITUDE needs a finite position; VFR_HUD a known yaw too (its heading)
+    for mid, marked in ((mav.MAVLINK_MSG_ID_ALTITUDE, (far,)),
+                        (mav.MAVLINK_MSG_ID_VFR_HUD, (bad_yaw, far))):
+        rows, ok = pack_rows(mid, columns_of(cases))
+        assert ok.tolist() == [all(snap is not m for m in marked) for snap, _ in cases], \
+            NAME[mid]
+        assert rows[4].tobytes() == _expected(mid, lost, CTX)
+        for snap in marked:
+            with pytest.raises((ValueError, OverflowError)):
+                _expected(mid, snap, CTX)
 
 
 def test_pythons_own_definitions_match_bit_for_bit():

@@ -27,7 +27,7 @@ from pymavlink.dialects.v20 import common as mav
 from sitl.autopilot.setpoint import O_Q, O_RATES, O_THRUST_N, SP_POS
 from sitl.physics.state import POS_D, POS_E, POS_N, Q_W, Q_X, Q_Y, Q_Z, ROLL, PITCH, VEL_D, \
     VEL_E, VEL_N, WX, WY, WZ, YAW
-from sitl.links.mavlink.pymath import RAD_TO_DEG, geodetic, py_mod, py_remainder
+from sitl.links.mavlink.pymath import RAD_TO_DEG, geodetic, py_hypot, py_mod, py_remainder
 
 _WIRE_TYPES = {"float": "<f4", "double": "<f8", "uint8_t": "u1", "int8_t": "i1",
                "uint16_t": "<u2", "int16_t": "<i2", "uint32_t": "<u4", "int32_t": "<i4",
@@ -235,6 +235,56 @@ def _attitude_target(t_us, ctrl, max_thrust, out, ok):
         ok[i] = True
 
 
+@njit(cache=True)
+def _f4(v: float) -> bool:
+    """Does v pack as a float field (struct refuses a finite value beyond float32's range)?"""
+    return not (math.isinf(np.float32(v)) and math.isfinite(v))
+
+
+@njit(cache=True)
+def _altitude(t_us, est, origin, home_alt_m, out, ok):
+    for i in range(out.shape[0]):
+        r = out[i]
+        _, _, alt = geodetic(est[i, POS_N], est[i, POS_E], est[i, POS_D],
+                             origin[i, 0], origin[i, 1], origin[i, 2])
+        rel = alt - home_alt_m[i]
+        local = -est[i, POS_D]
+        # (an infinite position: the builder's math.sin raises)
+        ok[i] = not math.isinf(est[i, POS_N]) and not math.isinf(est[i, POS_E]) \
+            and _f4(alt) and _f4(rel) and _f4(local)
+        r.time_usec = t_us[i]
+        r.altitude_monotonic = r.altitude_amsl = alt
+        r.altitude_local = local
+        r.altitude_relative = r.bottom_clearance = rel
+        r.altitude_terrain = math.nan
+
+
+@njit(cache=True)
+def _vfr_hud(est, origin, ctrl, max_thrust, out, ok):
+    for i in range(out.shape[0]):
+        r = out[i]
+        _, _, alt = geodetic(est[i, POS_N], est[i, POS_E], est[i, POS_D],
+                             origin[i, 0], origin[i, 1], origin[i, 2])
+        deg, thrust = est[i, YAW] * RAD_TO_DEG, ctrl[i, O_THRUST_N]
+        ground = py_hypot(est[i, VEL_N], est[i, VEL_E])
+        climb = -est[i, VEL_D]
+        throttle = 0.0
+        good = math.isfinite(deg) and not math.isinf(est[i, POS_N]) \
+            and not math.isinf(est[i, POS_E]) and _f4(ground) and _f4(alt) and _f4(climb)
+        if not math.isnan(thrust):   # (the builder divides: no top thrust, no throttle)
+            good = good and max_thrust[i] != 0.0
+            throttle = np.rint(100 * thrust / max_thrust[i]) if good else 0.0
+            good = good and 0.0 <= throttle <= 65535.0
+        ok[i] = good
+        if not good:
+            continue
+        r.airspeed = r.groundspeed = ground
+        r.alt = alt
+        r.climb = climb
+        r.heading = int(math.trunc(py_mod(deg, 360.0))) % 360
+        r.throttle = int(throttle)
+
+
 _TARGET_IGNORE_BITS = np.array((1, 2, 4, 8, 16, 32, 64, 128, 256, 1024, 2048))
 
 
@@ -276,7 +326,13 @@ _KERNELS: dict[int, Kernel] = {
         c.t_us, c.control_out, c.max_thrust_n, o, k),
     mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED:
         lambda c, o, k: _position_target_local_ned(c.t_us, c.setpoint, o, k),
+    mav.MAVLINK_MSG_ID_ALTITUDE: lambda c, o, k: _altitude(
+        c.t_us, c.estimate, c.origin, c.home_alt_m, o, k),
+    mav.MAVLINK_MSG_ID_VFR_HUD: lambda c, o, k: _vfr_hud(
+        c.estimate, c.origin, c.control_out, c.max_thrust_n, o, k),
 }
+NEEDS_HOME = frozenset((mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mav.MAVLINK_MSG_ID_ALTITUDE))
+"""The kernels that read Columns.home_alt_m (the others leave it None)."""
 DTYPES: dict[int, np.dtype] = {mid: wire_dtype(mav.mavlink_map[mid]) for mid in _KERNELS}
 BATCHED = frozenset(_KERNELS)
 """The message ids packed here; the others are built per snapshot."""

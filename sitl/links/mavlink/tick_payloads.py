@@ -7,9 +7,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from pymavlink.dialects.v20 import common as mav
 
-from sitl.links.mavlink.batch import BATCHED, Columns, buffers, pack_rows
+from sitl.links.mavlink.batch import BATCHED, NEEDS_HOME, Columns, buffers, pack_rows
 
 
 class TickPayloads:
@@ -32,7 +31,7 @@ class TickPayloads:
             source = self._source
             if self._columns is None:
                 self._columns = source.columns()
-            if msg_id == _GPI and self._columns.home_alt_m is None:
+            if msg_id in NEEDS_HOME and self._columns.home_alt_m is None:
                 self._columns.home_alt_m = source.home_alt_m()
             entry = self._rows[msg_id] = pack_rows(msg_id, self._columns,
                                                    source.buffers[msg_id])
@@ -50,9 +49,6 @@ class TickPayloads:
         if state is None:
             state = self._states[i] = self._source.autopilots[i].link_state()
         return state
-
-
-_GPI = mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
 
 
 class SimulationColumns:
