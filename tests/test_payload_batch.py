@@ -47,7 +47,14 @@ def columns_of(cases: list[tuple[VehicleSnapshot, LinkContext]]) -> Columns:
         control_out=np.array([s.control_out for s in snaps]),
         max_thrust_n=np.array([s.max_thrust_n for s in snaps]),
         home_alt_m=np.array([s.home_alt_m for s in snaps]),
-        origin=np.array([(c.home_lat_deg, c.home_lon_deg, c.home_alt_m) for _, c in cases]))
+        origin=np.array([(c.home_lat_deg, c.home_lon_deg, c.home_alt_m) for _, c in cases]),
+        gps_lat_deg=np.array([s.gps_lat_deg for s in snaps]),
+        gps_lon_deg=np.array([s.gps_lon_deg for s in snaps]),
+        gps_alt_m=np.array([s.gps_alt_m for s in snaps]),
+        gps_vel_ned_mps=np.array([s.gps_vel_ned_mps for s in snaps]),
+        gps_eph_m=np.array([s.gps_eph_m for s in snaps]),
+        gps_fix_type=np.array([s.gps_fix_type for s in snaps], np.int64),
+        gps_satellites=np.array([s.gps_satellites for s in snaps], np.int64))
 
 
 def _expected(mid: int, snap: VehicleSnapshot, ctx: LinkContext) -> bytes:
@@ -78,7 +85,12 @@ def _random_cases(n: int, seed: int) -> list[tuple[VehicleSnapshot, LinkContext]
         sp = snap.setpoint.copy()
         sp[rng.random(sp.shape) < 0.3] = math.nan
         snap = snap._replace(setpoint=sp, accel_frd_mps2=rng.normal(0, 9, 3),
-                             baro_pressure_pa=rng.uniform(5e4, 1.1e5))
+                             baro_pressure_pa=rng.uniform(5e4, 1.1e5),
+                             gps_lat_deg=rng.uniform(-90, 90), gps_lon_deg=rng.uniform(-180, 180),
+                             gps_alt_m=rng.uniform(-500, 9000),
+                             gps_vel_ned_mps=rng.normal(0, 60, 3) * (rng.random() < 0.9),
+                             gps_eph_m=rng.uniform(0, 100), gps_fix_type=int(rng.integers(0, 7)),
+                             gps_satellites=int(rng.integers(0, 30)))
         ctx = LinkContext(sysid=1, motor_order=list(rng.permutation(4)), wall_epoch_us=0,
                           home_alt_m=rng.uniform(-50, 4000), home_lat_deg=rng.uniform(-89, 89),
                           home_lon_deg=rng.uniform(-180, 180))

@@ -66,6 +66,13 @@ class Columns:
     max_thrust_n: np.ndarray    # (N,)
     home_alt_m: np.ndarray | None  # (N,) the snapshot's home (AMSL)
     origin: np.ndarray          # (N, 3) the link context's lat_deg, lon_deg, alt_m
+    gps_lat_deg: np.ndarray     # (N,) the GPS receiver's fix
+    gps_lon_deg: np.ndarray     # (N,)
+    gps_alt_m: np.ndarray       # (N,)
+    gps_vel_ned_mps: np.ndarray  # (N, 3)
+    gps_eph_m: np.ndarray       # (N,)
+    gps_fix_type: np.ndarray    # (N,) int64
+    gps_satellites: np.ndarray  # (N,) int64
 
 
 _TWO_PI = 2.0 * math.pi
@@ -236,6 +243,35 @@ def _attitude_target(t_us, ctrl, max_thrust, out, ok):
 
 
 @njit(cache=True)
+def _gps_raw_int(t_us, lat, lon, alt, vel, eph, fix, sats, out, ok):
+    for i in range(out.shape[0]):
+        r = out[i]
+        vn, ve = vel[i, 0], vel[i, 1]
+        ground = py_hypot(vn, ve)
+        cog = py_mod(math.atan2(ve, vn) * RAD_TO_DEG, 360.0) if ground > 0.1 else 0.0
+        ints = (np.rint(lat[i] * 1e7), np.rint(lon[i] * 1e7), np.rint(alt[i] * 1000))
+        # (int() truncates; a NaN or an infinity: the builder raises, as struct does beyond
+        # a field's range)
+        u16 = (eph[i] * 100, eph[i] * 150, ground * 100, cog * 100)
+        good = 0 <= fix[i] <= 255 and 0 <= sats[i] <= 255
+        for v in ints:
+            good = good and _fits(v, _I32)
+        for v in u16:
+            good = good and -1.0 < v < 65536.0
+        ok[i] = good
+        if not good:
+            continue
+        r.time_usec = t_us[i]
+        r.fix_type, r.satellites_visible = fix[i], sats[i]
+        r.lat, r.lon, r.alt = int(ints[0]), int(ints[1]), int(ints[2])
+        r.eph, r.epv = int(math.trunc(u16[0])), int(math.trunc(u16[1]))
+        r.vel, r.cog = int(math.trunc(u16[2])), int(math.trunc(u16[3]))
+        r.alt_ellipsoid = 0
+        r.h_acc = r.v_acc = r.vel_acc = r.hdg_acc = 0
+        r.yaw = 0
+
+
+@njit(cache=True)
 def _f4(v: float) -> bool:
     """Does v pack as a float field (struct refuses a finite value beyond float32's range)?"""
     return not (math.isinf(np.float32(v)) and math.isfinite(v))
@@ -330,6 +366,9 @@ _KERNELS: dict[int, Kernel] = {
         c.t_us, c.estimate, c.origin, c.home_alt_m, o, k),
     mav.MAVLINK_MSG_ID_VFR_HUD: lambda c, o, k: _vfr_hud(
         c.estimate, c.origin, c.control_out, c.max_thrust_n, o, k),
+    mav.MAVLINK_MSG_ID_GPS_RAW_INT: lambda c, o, k: _gps_raw_int(
+        c.t_us, c.gps_lat_deg, c.gps_lon_deg, c.gps_alt_m, c.gps_vel_ned_mps, c.gps_eph_m,
+        c.gps_fix_type, c.gps_satellites, o, k),
 }
 NEEDS_HOME = frozenset((mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mav.MAVLINK_MSG_ID_ALTITUDE))
 """The kernels that read Columns.home_alt_m (the others leave it None)."""

@@ -90,7 +90,8 @@ class SimulationColumns:
             self._t_us, sim.estimator.estimate, s.accel_frd_mps2, s.gyro_frd_radps,
             s.mag_frd_gauss, s.baro_pressure_pa, s.baro_alt_m, sim.bodies.rotor_speed_radps,
             self._top_radps, self._order, sim.setpoints, sim.ctrl_out, self._thrust_n, None,
-            self._origin)
+            self._origin, s.gps_lat_deg, s.gps_lon_deg, s.gps_alt_m, s.gps_vel_ned_mps,
+            s.gps_eph_m, s.gps_fix_type, s.gps_satellites)
 
     def home_alt_m(self) -> np.ndarray:
         """Each vehicle's home AMSL as its snapshot has it (its origin's altitude less
