@@ -70,6 +70,7 @@ class Runtime:
         # the batched streams of the links that allow it: one kernel call per tick for all
         fast = [link for link in links if table_eligible(link)]
         self._table = StreamTable(fast, self._columns, self.sim.snapshot) if fast else None
+        self._tabled = frozenset(link.vehicle for link in fast)
         self._hold_s = min(MAX_HOLD_S, max(HOLD_S, len(links) * HOLD_PER_LINK_S))
         engine.add_tick_hook(self._publish, HookOrder.LINKS)
         # server threads (network, control port) are supervised: one that dies is restarted
@@ -130,13 +131,17 @@ class Runtime:
         vehicle's new notices and mission events."""
         t_us = sim.t_us
         tick = self._columns.tick()
+        autopilots, tabled = sim.autopilots, self._tabled
         if self._table is not None:
             self._table.emit(t_us, tick)
         for i, links in self._by_vehicle.items():
             snapshot = None   # the vehicle's snapshot of this tick, taken once if needed
             built: dict = {}   # this tick's messages, shared by the vehicle's links
+            # (the table sends the batched streams: a change of what the HEARTBEAT tells is
+            # looked for every tick, once per vehicle)
+            state = autopilots[i].link_state() if i in tabled else None
             for link, reader in links:
-                due = link.due(t_us, tick)
+                due = link.due(t_us, state)
                 if due or link.tick_hooks or reader.waiting:
                     if snapshot is None:
                         snapshot = _once(sim, i)

@@ -103,12 +103,12 @@ class StreamService:
             self._next_due_us.pop(mid, None)
         self._loop = tuple(mid for mid in self.intervals_us if mid not in BATCHED)
 
-    def due(self, t_us: int, tick: TickPayloads | None = None) -> bool:
+    def due(self, t_us: int, state: tuple | None = None) -> bool:
         """Is any stream (or the first snapshot) due at sim time t_us, or, with a table (the
-        batched streams go there), has what the HEARTBEAT tells changed?"""
+        batched streams go there), is state (what the HEARTBEAT tells, the autopilot's
+        ``link_state()``) not what the last HEARTBEAT told?"""
         return t_us >= self._earliest_due_us or self.last_snapshot is None or (
-            tick is not None and self._table is not None
-            and tick.state(self.link.vehicle) != self._last_state)
+            state is not None and self._table is not None and state != self._last_state)
 
     def send_due(self, t_us: int, snapshot: SnapshotFn, built: Built | None = None,
                  tick: TickPayloads | None = None) -> None:
