@@ -388,6 +388,25 @@ def pack_rows(msg_id: int, columns: Columns,
     return rows, ok
 
 
+ORDER: tuple[int, ...] = tuple(sorted(BATCHED))
+"""The batched messages in one fixed order (their columns in a PayloadBlock)."""
+OFFSETS = tuple(int(x) for x in np.cumsum([0] + [DTYPES[mid].itemsize for mid in ORDER]))
+
+
+class PayloadBlock:
+    """A tick's payloads of every batched message for N vehicles in one array: row i holds
+    vehicle i's payloads side by side (message m at OFFSETS[m]), flags[m, i] whether it
+    holds one; ``buffers[msg_id]`` are the (records, flags, bytes) views pack_rows fills."""
+
+    def __init__(self, n: int) -> None:
+        self.payloads = np.zeros((n, OFFSETS[-1]), np.uint8)
+        self.flags = np.zeros((len(ORDER), n), np.bool_)
+        self.buffers: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        for m, mid in enumerate(ORDER):
+            raw = self.payloads[:, OFFSETS[m]:OFFSETS[m + 1]]
+            self.buffers[mid] = (raw.view(DTYPES[mid])[:, 0], self.flags[m], raw)
+
+
 def buffers(msg_id: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Zeroed buffers for n payloads of msg_id: (records, row flags, the records as bytes)."""
     out = np.zeros(n, DTYPES[msg_id])

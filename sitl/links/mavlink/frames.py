@@ -58,9 +58,10 @@ def write_frame(buf: np.ndarray, pos: int, payload: np.ndarray, msg_id: int, crc
 
 
 @njit(cache=True)
-def due_types(t_us: int, interval_us: np.ndarray, next_due_us: np.ndarray,
-              out: np.ndarray) -> bool:
-    """out[m]: is message m due on any link at t_us?  Returns whether any is."""
+def due_types(t_us: int, schedule: np.ndarray, out: np.ndarray) -> bool:
+    """out[m]: is message m due on any link at t_us (schedule as emit's)?  Returns whether
+    any is."""
+    interval_us, next_due_us = schedule[0], schedule[1]
     out[:] = False
     anything = False
     for j in range(interval_us.shape[0]):
@@ -71,22 +72,31 @@ def due_types(t_us: int, interval_us: np.ndarray, next_due_us: np.ndarray,
     return anything
 
 
+# the columns of a link's row in emit's links array
+VEHICLE, SYSID, COMPID, SEQ, FILL, SENT = range(6)
+# the rows of emit's meta array (one column per message)
+MSG_ID, CRC_EXTRA, OFFSET, SIZE = range(4)
+
+
 @njit(cache=True)
-def emit(t_us, vehicle, sysid, compid, seq, interval_us, next_due_us, rows, ok, msg_ids,
-         crc_extras, out, fill, sent, fallback, active):
-    """Every link's due batched streams at t_us: rescheduled (PX4's fixed intervals, no
-    burst after a gap), framed into out[j] (fill[j] bytes, sent[j] packets), seq[j] advanced.
-    A payload the batch could not pack (not ok) is left to the caller: fallback[j, m].
-    Returns (the earliest next due time over all links and messages, how many links have
-    packets: their indices are active[:that], how many fallbacks there are)."""
+def emit(t_us, links, schedule, payloads, meta, ok, out, fallback, active):
+    """Every link's due batched streams at t_us.  links[j]: the link's vehicle, system and
+    component id, sequence number (advanced here), and out: its bytes and packets this tick
+    (written here); schedule[0] / [1]: (link, message) interval and next due time (0: not
+    streamed / due at once), rescheduled here at PX4's fixed intervals, no burst after a gap;
+    payloads[i]: vehicle i's payloads (meta: where each message's is), ok[m, i] whether it
+    holds one.  Each link's packets are framed into out[j].  A due payload that is not ok is
+    left to the caller: fallback[j, m].  Returns (the earliest next due time, how many links
+    have packets: their indices are active[:that], how many fallbacks there are)."""
     earliest = NOT_DUE
     n_active = 0
     n_fallback = 0
-    for j in range(interval_us.shape[0]):
-        i = vehicle[j]
+    interval_us, next_due_us = schedule[0], schedule[1]
+    for j in range(links.shape[0]):
+        i = links[j, VEHICLE]
         pos = 0
         count = 0
-        s = seq[j]
+        s = links[j, SEQ]
         for m in range(interval_us.shape[1]):
             iv = interval_us[j, m]
             if iv <= 0:
@@ -100,17 +110,19 @@ def emit(t_us, vehicle, sysid, compid, seq, interval_us, next_due_us, rows, ok, 
                 nxt = t_us + iv
             next_due_us[j, m] = nxt
             earliest = min(earliest, nxt)
-            if not ok[m][i]:
+            if not ok[m, i]:
                 fallback[j, m] = True
                 n_fallback += 1
                 continue
-            pos = write_frame(out[j], pos, rows[m][i], msg_ids[m], crc_extras[m], s,
-                              sysid[j], compid[j])
+            off = meta[OFFSET, m]
+            pos = write_frame(out[j], pos, payloads[i, off:off + meta[SIZE, m]],
+                              meta[MSG_ID, m], meta[CRC_EXTRA, m], s, links[j, SYSID],
+                              links[j, COMPID])
             s = (s + 1) & 0xFF
             count += 1
-        seq[j] = s
-        fill[j] = pos
-        sent[j] = count
+        links[j, SEQ] = s
+        links[j, FILL] = pos
+        links[j, SENT] = count
         if pos:
             active[n_active] = j
             n_active += 1

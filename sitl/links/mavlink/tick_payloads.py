@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from sitl.links.mavlink.batch import BATCHED, NEEDS_HOME, Columns, buffers, pack_rows
+from sitl.links.mavlink.batch import BATCHED, NEEDS_HOME, Columns, PayloadBlock, pack_rows
 
 
 class TickPayloads:
@@ -69,7 +69,8 @@ class SimulationColumns:
         self._top_radps = np.array([m.max_speed_radps for m in sim.models], float)
         self._thrust_n = np.array([m.max_thrust_n for m in sim.models], float)
         self._t_us = np.zeros(n, np.int64)
-        self.buffers = {mid: buffers(mid, n) for mid in BATCHED}
+        self.block = PayloadBlock(n)
+        self.buffers = self.block.buffers
 
     def tick(self) -> TickPayloads:
         return TickPayloads(self)
