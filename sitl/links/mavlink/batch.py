@@ -10,8 +10,9 @@ The values are the builders' own (messages.py), computed by the same operations 
 order: IEEE arithmetic without fast-math, and Python's math where Python has its own
 definitions (pymath.py); Python's round() is np.rint (both round half to even).  A row whose values a builder could not pack (non-finite
 where an integer is due, an integer out of its field's range) is marked, and the streams
-build that one from the snapshot as before.  tests/test_payload_batch.py checks every row
-against pymavlink's packing of the builder's message.
+build that one from the snapshot as before (GPS_RAW_INT, ALTITUDE and VFR_HUD: their
+kernels are in batch_nav.py).  tests/test_payload_batch.py checks every row against
+pymavlink's packing of the builder's message.
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ from pymavlink.dialects.v20 import common as mav
 from sitl.autopilot.setpoint import O_Q, O_RATES, O_THRUST_N, SP_POS
 from sitl.physics.state import POS_D, POS_E, POS_N, Q_W, Q_X, Q_Y, Q_Z, ROLL, PITCH, VEL_D, \
     VEL_E, VEL_N, WX, WY, WZ, YAW
-from sitl.links.mavlink.pymath import RAD_TO_DEG, geodetic, py_hypot, py_mod, py_remainder
+from sitl.links.mavlink.batch_nav import altitude, gps_raw_int, vfr_hud
+from sitl.links.mavlink.pymath import I32, RAD_TO_DEG, fits, geodetic, py_mod, py_remainder
 
 _WIRE_TYPES = {"float": "<f4", "double": "<f8", "uint8_t": "u1", "int8_t": "i1",
                "uint16_t": "<u2", "int16_t": "<i2", "uint32_t": "<u4", "int32_t": "<i4",
@@ -80,18 +82,10 @@ _TWO_PI = 2.0 * math.pi
 _FRAME_LOCAL_NED, _FRAME_BODY_FRD = mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_BODY_FRD
 _ESTIMATOR_NAIVE = mav.MAV_ESTIMATOR_TYPE_NAIVE
 _O_Q, _O_RATES, _SP_POS = O_Q.start, O_RATES.start, SP_POS.start
-_I32 = 2.0 ** 31
 _I16 = 2.0 ** 15
 
 
-
 # ---------------------------------------------------------------------------- the kernels
-@njit(cache=True)
-def _fits(v: float, half_range: float) -> bool:
-    """v (an integer's value) is within a signed field of +-half_range."""
-    return -half_range <= v < half_range
-
-
 @njit(cache=True)
 def _attitude(t_us, est, out, ok):
     for i in range(out.shape[0]):
@@ -138,9 +132,9 @@ def _global_position_int(t_us, est, origin, home_alt_m, out, ok):
         good = math.isfinite(yaw) and not math.isinf(est[i, POS_N]) \
             and not math.isinf(est[i, POS_E])
         for v in vals:
-            good = good and _fits(v, _I32)
+            good = good and fits(v, I32)
         for v in vel:
-            good = good and _fits(v, _I16)
+            good = good and fits(v, _I16)
         ok[i] = good
         if not good:
             continue
@@ -242,85 +236,6 @@ def _attitude_target(t_us, ctrl, max_thrust, out, ok):
         ok[i] = True
 
 
-@njit(cache=True)
-def _gps_raw_int(t_us, lat, lon, alt, vel, eph, fix, sats, out, ok):
-    for i in range(out.shape[0]):
-        r = out[i]
-        vn, ve = vel[i, 0], vel[i, 1]
-        ground = py_hypot(vn, ve)
-        cog = py_mod(math.atan2(ve, vn) * RAD_TO_DEG, 360.0) if ground > 0.1 else 0.0
-        ints = (np.rint(lat[i] * 1e7), np.rint(lon[i] * 1e7), np.rint(alt[i] * 1000))
-        # (int() truncates; a NaN or an infinity: the builder raises, as struct does beyond
-        # a field's range)
-        u16 = (eph[i] * 100, eph[i] * 150, ground * 100, cog * 100)
-        good = 0 <= fix[i] <= 255 and 0 <= sats[i] <= 255
-        for v in ints:
-            good = good and _fits(v, _I32)
-        for v in u16:
-            good = good and -1.0 < v < 65536.0
-        ok[i] = good
-        if not good:
-            continue
-        r.time_usec = t_us[i]
-        r.fix_type, r.satellites_visible = fix[i], sats[i]
-        r.lat, r.lon, r.alt = int(ints[0]), int(ints[1]), int(ints[2])
-        r.eph, r.epv = int(math.trunc(u16[0])), int(math.trunc(u16[1]))
-        r.vel, r.cog = int(math.trunc(u16[2])), int(math.trunc(u16[3]))
-        r.alt_ellipsoid = 0
-        r.h_acc = r.v_acc = r.vel_acc = r.hdg_acc = 0
-        r.yaw = 0
-
-
-@njit(cache=True)
-def _f4(v: float) -> bool:
-    """Does v pack as a float field (struct refuses a finite value beyond float32's range)?"""
-    return not (math.isinf(np.float32(v)) and math.isfinite(v))
-
-
-@njit(cache=True)
-def _altitude(t_us, est, origin, home_alt_m, out, ok):
-    for i in range(out.shape[0]):
-        r = out[i]
-        _, _, alt = geodetic(est[i, POS_N], est[i, POS_E], est[i, POS_D],
-                             origin[i, 0], origin[i, 1], origin[i, 2])
-        rel = alt - home_alt_m[i]
-        local = -est[i, POS_D]
-        # (an infinite position: the builder's math.sin raises)
-        ok[i] = not math.isinf(est[i, POS_N]) and not math.isinf(est[i, POS_E]) \
-            and _f4(alt) and _f4(rel) and _f4(local)
-        r.time_usec = t_us[i]
-        r.altitude_monotonic = r.altitude_amsl = alt
-        r.altitude_local = local
-        r.altitude_relative = r.bottom_clearance = rel
-        r.altitude_terrain = math.nan
-
-
-@njit(cache=True)
-def _vfr_hud(est, origin, ctrl, max_thrust, out, ok):
-    for i in range(out.shape[0]):
-        r = out[i]
-        _, _, alt = geodetic(est[i, POS_N], est[i, POS_E], est[i, POS_D],
-                             origin[i, 0], origin[i, 1], origin[i, 2])
-        deg, thrust = est[i, YAW] * RAD_TO_DEG, ctrl[i, O_THRUST_N]
-        ground = py_hypot(est[i, VEL_N], est[i, VEL_E])
-        climb = -est[i, VEL_D]
-        throttle = 0.0
-        good = math.isfinite(deg) and not math.isinf(est[i, POS_N]) \
-            and not math.isinf(est[i, POS_E]) and _f4(ground) and _f4(alt) and _f4(climb)
-        if not math.isnan(thrust):   # (the builder divides: no top thrust, no throttle)
-            good = good and max_thrust[i] != 0.0
-            throttle = np.rint(100 * thrust / max_thrust[i]) if good else 0.0
-            good = good and 0.0 <= throttle <= 65535.0
-        ok[i] = good
-        if not good:
-            continue
-        r.airspeed = r.groundspeed = ground
-        r.alt = alt
-        r.climb = climb
-        r.heading = int(math.trunc(py_mod(deg, 360.0))) % 360
-        r.throttle = int(throttle)
-
-
 _TARGET_IGNORE_BITS = np.array((1, 2, 4, 8, 16, 32, 64, 128, 256, 1024, 2048))
 
 
@@ -362,11 +277,11 @@ _KERNELS: dict[int, Kernel] = {
         c.t_us, c.control_out, c.max_thrust_n, o, k),
     mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED:
         lambda c, o, k: _position_target_local_ned(c.t_us, c.setpoint, o, k),
-    mav.MAVLINK_MSG_ID_ALTITUDE: lambda c, o, k: _altitude(
+    mav.MAVLINK_MSG_ID_ALTITUDE: lambda c, o, k: altitude(
         c.t_us, c.estimate, c.origin, c.home_alt_m, o, k),
-    mav.MAVLINK_MSG_ID_VFR_HUD: lambda c, o, k: _vfr_hud(
+    mav.MAVLINK_MSG_ID_VFR_HUD: lambda c, o, k: vfr_hud(
         c.estimate, c.origin, c.control_out, c.max_thrust_n, o, k),
-    mav.MAVLINK_MSG_ID_GPS_RAW_INT: lambda c, o, k: _gps_raw_int(
+    mav.MAVLINK_MSG_ID_GPS_RAW_INT: lambda c, o, k: gps_raw_int(
         c.t_us, c.gps_lat_deg, c.gps_lon_deg, c.gps_alt_m, c.gps_vel_ned_mps, c.gps_eph_m,
         c.gps_fix_type, c.gps_satellites, o, k),
 }

@@ -5,7 +5,8 @@ values as the per-snapshot builders).
 numba calls the C library for sin, cos, asin, atan2, sqrt and fmod, as CPython's math module
 does; where CPython has an algorithm of its own (math.hypot's vector_norm, math.remainder,
 float %), it is transcribed here operation for operation.  tests/test_payload_batch.py checks
-them against Python on many inputs.
+them against Python on many inputs.  Also the range rules struct applies when it packs a
+field (fits, f4).
 """
 
 from __future__ import annotations
@@ -20,6 +21,19 @@ from sitl.sensors.geo import EARTH_RADIUS_M
 DBL_MIN = 2.2250738585072014e-308
 RAD_TO_DEG = 180.0 / math.pi   # math.degrees' factor
 DEG_TO_RAD = math.pi / 180.0   # math.radians'
+I32 = 2.0 ** 31                # an int32 field's half range
+
+
+@njit(cache=True)
+def fits(v: float, half_range: float) -> bool:
+    """v (an integer's value) is within a signed field of +-half_range (struct's check)."""
+    return -half_range <= v < half_range
+
+
+@njit(cache=True)
+def f4(v: float) -> bool:
+    """Does v pack as a float field (struct refuses a finite value beyond float32's range)?"""
+    return not (math.isinf(np.float32(v)) and math.isfinite(v))
 
 
 @njit(cache=True)
