@@ -6,9 +6,10 @@ against this one (B), each bench_*.py script alternated A B B A, A B B A, ...
 This machine's speed moves by tens of percent between runs, so only figures measured
 alternately in one run compare.  Each tree runs its own scripts with its own interpreter
 (`OTHER_TREE/.venv/bin/python`: run `make .venv/.installed-test` there first) in its own
-directory.  The table gives every figure both trees report (matched by name), the values of
-each tree in run order, and the ratio of the medians, oriented so that > 1 is better for B
-(figures with a "<=" target or in s, ms, us or MB are better lower).  A ratio below 0.95 is
+directory.  The table gives every figure either tree reports (matched by name), the values
+of each tree in run order ("-": that run did not report it), and for the figures every run
+reports the ratio of the medians, oriented so that > 1 is better for B (figures with a "<="
+target or in s, ms, us or MB are better lower).  A ratio below 0.95 is
 marked.  Both trees' bytecode is written first (as an install has it), so that launch
 figures compare start-up, not compiling.  The exit code is the number of script runs that
 failed.
@@ -75,17 +76,20 @@ def ratio(row: dict[str, Any], a: list[float], b: list[float]) -> float | None:
 
 
 def table(script: str, runs: dict[str, list[dict[str, dict[str, Any]]]]) -> list[str]:
-    """Markdown rows of one script's figures present in both trees."""
+    """Markdown rows of one script's figures: those every run reports with the ratio, then
+    those only some runs report (a search that went further in one tree), without one."""
     lines = []
-    names = [n for n in runs["B"][0] if all(n in r for r in runs["A"] + runs["B"])] \
-        if runs["A"] and runs["B"] else []
+    every = runs["A"] + runs["B"]
+    names = list(dict.fromkeys(n for r in runs["B"] + runs["A"] for n in r))
+    fmt = lambda vs: " / ".join("-" if v is None else f"{v:.4g}" for v in vs)   # noqa: E731
     for name in names:
-        row = runs["B"][0][name]
-        a = [r[name]["value"] for r in runs["A"]]
-        b = [r[name]["value"] for r in runs["B"]]
-        q = ratio(row, a, b)
-        mark = "" if q is None else (f"**{q:.2f}**" if q < WORSE else f"{q:.2f}")
-        fmt = lambda vs: " / ".join(f"{v:.4g}" for v in vs)   # noqa: E731
+        row = next(r[name] for r in runs["B"] + runs["A"] if name in r)
+        a = [r[name]["value"] if name in r else None for r in runs["A"]]
+        b = [r[name]["value"] if name in r else None for r in runs["B"]]
+        mark = ""
+        if every and all(name in r for r in every) and runs["A"] and runs["B"]:
+            q = ratio(row, a, b)
+            mark = "" if q is None else (f"**{q:.2f}**" if q < WORSE else f"{q:.2f}")
         lines.append(f"| {script} | {name} ({row.get('unit', '')}) | {fmt(a)} | {fmt(b)} "
                      f"| {mark} |")
     return lines

@@ -3,8 +3,9 @@ fleet can hold real time):
 
 - links: N vehicles in one process (build_runtime), each with its API and GCS MAVLink links
   streaming at PX4 rates to a client in another process that drains every API port and the
-  GCS port; N steps through LINK_NS until the ratio drops below 0.98, then the gap between
-  the last passing and the first failing N is bisected.  Reports the curve and the largest N.
+  GCS port; N steps through LINK_NS (up to 250, every MAVLink system id) until the ratio
+  drops below 0.98, then the gap between the last passing and the first failing N is
+  bisected.  Reports the curve and the largest N.
 - headless: N vehicles hovering (started armed in the air at 5 m, HOLD) through the Python API
   (sitl.api.Sim), 1 kHz physics / 250 Hz control, no MAVLink; same stepping, bisection, plus
   the ratio at N = 1000.
@@ -35,7 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchlib import Figures  # noqa: E402
 
 REAL_TIME = 0.98
-LINK_NS = (1, 10, 25, 50, 75, 100, 150, 200, 300)
+LINK_NS = (1, 10, 25, 50, 75, 100, 150, 200, 250)   # 250: every system id MAVLink allows
 HEADLESS_NS = (10, 100, 250, 500, 1000, 2000)
 WALL_S = 4.0            # per timed run
 BISECT_WALL_S = 2.0

@@ -2,8 +2,8 @@
 
 The streams of a swarm's links are mostly the batched messages (batch.py) at fixed intervals;
 scheduled in Python, each packet costs a few microseconds of bookkeeping, framing and CRC.
-Here the schedule of those streams is two arrays per link and message (interval, next due
-time), and one kernel call per control tick walks every link: reschedules what is due, frames
+Here the schedule of those streams is an interval and a next due time per link and message
+(arrays), and one kernel call per control tick walks every link: reschedules what is due, frames
 the vehicle's payload with the link's next sequence number (the bytes Encoder.frame makes:
 trailing zeros trimmed, CRC-16/MCRF4XX over header, payload and crc_extra) and writes the
 link's packets of the tick into its row of an output buffer.
@@ -80,14 +80,16 @@ MSG_ID, CRC_EXTRA, OFFSET, SIZE = range(4)
 
 @njit(cache=True)
 def emit(t_us, links, schedule, payloads, meta, ok, out, fallback, active):
-    """Every link's due batched streams at t_us.  links[j]: the link's vehicle, system and
-    component id, sequence number (advanced here), and out: its bytes and packets this tick
-    (written here); schedule[0] / [1]: (link, message) interval and next due time (0: not
-    streamed / due at once), rescheduled here at PX4's fixed intervals, no burst after a gap;
-    payloads[i]: vehicle i's payloads (meta: where each message's is), ok[m, i] whether it
-    holds one.  Each link's packets are framed into out[j].  A due payload that is not ok is
-    left to the caller: fallback[j, m].  Returns (the earliest next due time, how many links
-    have packets: their indices are active[:that], how many fallbacks there are)."""
+    """Every link's due batched streams at t_us, framed into out[j].
+
+    links[j]: the link's vehicle, system and component id and sequence number (advanced
+    here), then how many bytes and packets of out[j] are this tick's (written here).
+    schedule[0] / [1]: (link, message) interval and next due time (0: not streamed / due at
+    once), rescheduled here at PX4's fixed intervals, no burst after a gap.  payloads[i]:
+    vehicle i's payloads side by side (meta: each message's id, crc_extra, offset and size),
+    ok[m, i] whether it holds message m's.  A due payload that is not ok is left to the
+    caller: fallback[j, m].  Returns (the earliest next due time, how many links have
+    packets: their indices are active[:that], how many fallbacks there are)."""
     earliest = NOT_DUE
     n_active = 0
     n_fallback = 0
