@@ -150,7 +150,7 @@ def main() -> None:
     ratio, msgs = max(free_run_with_links(5.0) for _ in range(3))
     out = Figures("mavlink")
     out.add("free run, 1 vehicle, API + GCS links streaming to a client", ratio, "x real time",
-            target=50.0)
+            target=100.0)
     out.add("free run, 1 vehicle, messages sent", msgs, "messages/s")
     st = startup()
     out.add("start-up: launch -> ready line", st["ready_line_s"], "s", target=1.0, op="<=",

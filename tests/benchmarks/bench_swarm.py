@@ -43,7 +43,8 @@ BISECT_WALL_S = 2.0
 BISECT_STEPS = 3
 MEM_EXTRA = 200
 TARGET_LINKS_N = 100    # the project's target (docs/performance.md)
-TARGET_HEADLESS_N = 1000
+TARGET_LINKS_X = 4.0    # 100 vehicles with links in one process, free run
+TARGET_HEADLESS_N = 2000  # on one core
 TARGET_MB_PER_VEHICLE = 2.0
 
 HOVER_TOML = """vehicle = "{vehicle}"
@@ -258,7 +259,8 @@ def main() -> int:
     links_curve, links_step, links_n = largest_real_time(lambda n, w: links_ratio(n, w)[0],
                                                          LINK_NS)
     for n, r in links_curve.items():
-        out.add(f"swarm with links, N={n}, free run", r, "x real time")
+        out.add(f"swarm with links, N={n}, free run", r, "x real time",
+                target=TARGET_LINKS_X if n == 100 else None)
     out.add("swarm with links: largest N at >= 0.98 x real time", links_n, "vehicles",
             target=TARGET_LINKS_N, note=f"stepped {links_step}, bisected {links_n}")
 
