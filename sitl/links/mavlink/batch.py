@@ -28,8 +28,8 @@ from pymavlink.dialects.v20 import common as mav
 from sitl.autopilot.setpoint import O_Q, O_RATES, O_THRUST_N, SP_POS
 from sitl.physics.state import POS_D, POS_E, POS_N, Q_W, Q_X, Q_Y, Q_Z, ROLL, PITCH, VEL_D, \
     VEL_E, VEL_N, WX, WY, WZ, YAW
-from sitl.links.mavlink.batch_nav import altitude, gps_raw_int, vfr_hud
-from sitl.links.mavlink.pymath import I32, RAD_TO_DEG, fits, geodetic, py_mod, py_remainder
+from sitl.links.mavlink.batch_nav import altitude, gps_raw_int, row_geodetic, vfr_hud
+from sitl.links.mavlink.pymath import I32, RAD_TO_DEG, fits, py_mod, py_remainder
 
 _WIRE_TYPES = {"float": "<f4", "double": "<f8", "uint8_t": "u1", "int8_t": "i1",
                "uint16_t": "<u2", "int16_t": "<i2", "uint32_t": "<u4", "int32_t": "<i4",
@@ -121,16 +121,13 @@ def _local_position_ned(t_us, est, out, ok):
 def _global_position_int(t_us, est, origin, home_alt_m, out, ok):
     for i in range(out.shape[0]):
         r = out[i]
-        lat, lon, alt = geodetic(est[i, POS_N], est[i, POS_E], est[i, POS_D],
-                                 origin[i, 0], origin[i, 1], origin[i, 2])
+        lat, lon, alt, computed = row_geodetic(est, origin, i)
         vals = (np.rint(lat * 1e7), np.rint(lon * 1e7), np.rint(alt * 1000),
                 np.rint((alt - home_alt_m[i]) * 1000))
         vel = (math.trunc(est[i, VEL_N] * 100), math.trunc(est[i, VEL_E] * 100),
                math.trunc(est[i, VEL_D] * 100))
         yaw = est[i, YAW]
-        # (an infinite position: the builder's math.sin raises)
-        good = math.isfinite(yaw) and not math.isinf(est[i, POS_N]) \
-            and not math.isinf(est[i, POS_E])
+        good = computed and math.isfinite(yaw)
         for v in vals:
             good = good and fits(v, I32)
         for v in vel:

@@ -45,16 +45,23 @@ def gps_raw_int(t_us, lat, lon, alt, vel, eph, fix, sats, out, ok):
 
 
 @njit(cache=True)
+def row_geodetic(est: np.ndarray, origin: np.ndarray, i: int
+                 ) -> tuple[float, float, float, bool]:
+    """(lat_deg, lon_deg, alt_m) of vehicle i's estimate about its link's origin, and
+    whether the builder could compute it (an infinite north or east: its math.sin raises)."""
+    lat, lon, alt = geodetic(est[i, POS_N], est[i, POS_E], est[i, POS_D],
+                             origin[i, 0], origin[i, 1], origin[i, 2])
+    return lat, lon, alt, not math.isinf(est[i, POS_N]) and not math.isinf(est[i, POS_E])
+
+
+@njit(cache=True)
 def altitude(t_us, est, origin, home_alt_m, out, ok):
     for i in range(out.shape[0]):
         r = out[i]
-        _, _, alt = geodetic(est[i, POS_N], est[i, POS_E], est[i, POS_D],
-                             origin[i, 0], origin[i, 1], origin[i, 2])
+        _, _, alt, computed = row_geodetic(est, origin, i)
         rel = alt - home_alt_m[i]
         local = -est[i, POS_D]
-        # (an infinite position: the builder's math.sin raises)
-        ok[i] = not math.isinf(est[i, POS_N]) and not math.isinf(est[i, POS_E]) \
-            and f4(alt) and f4(rel) and f4(local)
+        ok[i] = computed and f4(alt) and f4(rel) and f4(local)
         r.time_usec = t_us[i]
         r.altitude_monotonic = r.altitude_amsl = alt
         r.altitude_local = local
@@ -66,14 +73,12 @@ def altitude(t_us, est, origin, home_alt_m, out, ok):
 def vfr_hud(est, origin, ctrl, max_thrust, out, ok):
     for i in range(out.shape[0]):
         r = out[i]
-        _, _, alt = geodetic(est[i, POS_N], est[i, POS_E], est[i, POS_D],
-                             origin[i, 0], origin[i, 1], origin[i, 2])
+        _, _, alt, computed = row_geodetic(est, origin, i)
         deg, thrust = est[i, YAW] * RAD_TO_DEG, ctrl[i, O_THRUST_N]
         ground = py_hypot(est[i, VEL_N], est[i, VEL_E])
         climb = -est[i, VEL_D]
         throttle = 0.0
-        good = math.isfinite(deg) and not math.isinf(est[i, POS_N]) \
-            and not math.isinf(est[i, POS_E]) and f4(ground) and f4(alt) and f4(climb)
+        good = computed and math.isfinite(deg) and f4(ground) and f4(alt) and f4(climb)
         if not math.isnan(thrust):   # (the builder divides: no top thrust, no throttle)
             good = good and max_thrust[i] != 0.0
             throttle = np.rint(100 * thrust / max_thrust[i]) if good else 0.0
