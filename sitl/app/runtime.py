@@ -131,7 +131,7 @@ class Runtime:
         vehicle's new notices and mission events."""
         t_us = sim.t_us
         tick = self._columns.tick()
-        autopilots, tabled = sim.autopilots, self._tabled
+        tabled = self._tabled
         if self._table is not None:
             self._table.emit(t_us, tick)
         for i, links in self._by_vehicle.items():
@@ -139,7 +139,7 @@ class Runtime:
             built: dict = {}   # this tick's messages, shared by the vehicle's links
             # (the table sends the batched streams: a change of what the HEARTBEAT tells is
             # looked for every tick, once per vehicle)
-            state = autopilots[i].link_state() if i in tabled else None
+            state = tick.state(i) if i in tabled else None   # (shared with send_due)
             for link, reader in links:
                 due = link.due(t_us, state)
                 if due or link.tick_hooks or reader.waiting:
