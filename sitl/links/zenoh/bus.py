@@ -28,17 +28,55 @@ from sitl.links.zenoh.publisher import StatePublisher
 PARAM_NAME = re.compile(r"[A-Z0-9_]{1,16}")   # PX4 parameter ids: at most 16 characters
 
 
+# states Zenoh holds for the world view between two reads (the newest; older ones of the
+# same vehicle would be overwritten anyway): one per vehicle of a 4 096-vehicle world, read
+# each control tick
+VIEW_SAMPLES = 4096
+
+
 class WorldView:
     """The latest decoded state of every vehicle in the world (any process), by vehicle id.
-    Filled on Zenoh's threads; read `states` (a dict; copy it to iterate safely)."""
+
+    It subscribes on the first read of `states`: a worker that never looks does not have
+    every other vehicle's states routed to it (in a world of workers that traffic cost more
+    than their simulation).  Zenoh then queues the samples in a ring of the newest
+    VIEW_SAMPLES, without a Python callback per sample (which would take the interpreter lock
+    from the simulation thread once per sample); they are decoded when `states` is read and
+    by `drain()`, a tick hook of the bus.  A payload that is not a state is counted
+    (`rx_bad`) and dropped."""
 
     def __init__(self, session: zenoh.Session, world: str,
                  counters: ChannelCounters | None = None) -> None:
-        self.states: dict[int, codec.State] = {}
+        self._session, self._key = session, keys.vehicle(world, "*", "state")
+        self._states: dict[int, codec.State] = {}
         self.rx_bad = 0
+        self._lock = threading.Lock()
         counters = counters if counters is not None else ChannelCounters("zenoh")
-        self._sub = session.declare_subscriber(keys.vehicle(world, "*", "state"),
-                                               guarded(counters, "zenoh states", self._on))
+        self._take = guarded(counters, "zenoh states", self._on)
+        self._sub: zenoh.Subscriber | None = None
+        self._closed = False
+
+    @property
+    def states(self) -> dict[int, codec.State]:
+        """Vehicle id -> its latest state heard since the first read (a dict; copy it to
+        iterate safely)."""
+        with self._lock:
+            if self._sub is None and not self._closed:
+                self._sub = self._session.declare_subscriber(
+                    self._key, zenoh.handlers.RingChannel(VIEW_SAMPLES))
+        self.drain()
+        return self._states
+
+    def drain(self, _sim: object = None) -> None:
+        """Decode the samples Zenoh has queued (any thread; a tick hook of the bus)."""
+        if self._sub is None:
+            return
+        with self._lock:
+            if self._sub is None:
+                return
+            take, recv = self._take, self._sub.try_recv
+            while (sample := recv()) is not None:
+                take(sample)
 
     def _on(self, sample: zenoh.Sample) -> None:
         try:
@@ -46,10 +84,14 @@ class WorldView:
         except codec.DecodeError:
             self.rx_bad += 1
             return
-        self.states[st.vehicle_id] = st
+        self._states[st.vehicle_id] = st
 
     def close(self) -> None:
-        self._sub.undeclare()
+        with self._lock:
+            self._closed = True
+            if self._sub is not None:
+                self._sub.undeclare()
+                self._sub = None
 
 
 def notice_body(event: Event, t_us: int) -> dict:
@@ -108,6 +150,8 @@ class VehicleBus:
         else:
             self.engine.add_tick_hook(self.states.on_step, HookOrder.BUS)
         self.engine.add_tick_hook(self._publish_notices, HookOrder.BUS)
+        if self.world_view is not None:
+            self.engine.add_tick_hook(self.world_view.drain, HookOrder.BUS)
         if publish_now:   # the initial state, at once
             self.states.publish(self.sim)
 
