@@ -23,9 +23,10 @@ from sitl.links.mavlink.stream_table import StreamTable, table_eligible
 from sitl.links.supervisor import Supervisor
 
 SELECT_TIMEOUT_S = 0.05
-# free run: a link's pending packets go out once the oldest is this old (wall time), so at
-# 100x one datagram carries ~25 control periods' telemetry instead of one (each sendto costs
-# the sender ~3-19 us on loopback); on a paced clock they go every control period.  A swarm
+# free run (and lockstep, within the steps it was allowed): a link's pending packets go out
+# once the oldest is this old (wall time), so at 100x one datagram carries ~25 control
+# periods' telemetry instead of one (each sendto costs the sender ~3-19 us on loopback); on a
+# paced clock they go every control period, and all of them whenever the clock waits.  A swarm
 # holds longer, HOLD_PER_LINK_S per link (up to MAX_HOLD_S): its flush round of one sendto
 # per link is what it shortens (100 vehicles: 4 ms, 1.3-1.5x the simulation rate of 1 ms)
 HOLD_S = 0.001
@@ -151,7 +152,7 @@ class Runtime:
                         hook(t_us, snapshot)
                     if reader.waiting:
                         link.notify(reader.take(), snapshot)
-        self._flush(self.clock.free_running)
+        self._flush(self.clock.unpaced)
 
     def _flush(self, hold: bool = False) -> None:
         """Send every link's pending packets; with `hold`, only those pending for the

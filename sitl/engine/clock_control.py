@@ -51,9 +51,10 @@ class ClockControl:
             self._begin_segment()
 
     @property
-    def free_running(self) -> bool:
-        """Is the clock running as fast as the CPU allows (free run, not paused)?"""
-        return self._kind is ClockKind.FREE_RUN and not self._paused
+    def unpaced(self) -> bool:
+        """Does the simulation run as fast as the CPU allows, not paced by the wall clock
+        (free run, or lockstep within the steps it was allowed; not paused)?"""
+        return self._kind is not ClockKind.REAL_TIME and not self._paused
 
     def allowance(self) -> int:
         """Physics steps the simulation may take now: UNLIMITED, 0 (wait) or a count."""
