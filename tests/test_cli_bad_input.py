@@ -63,6 +63,11 @@ CASES = {
     "run_home_short": ("run --home 47.3,8.5", ["--home", "LAT,LON,ALT_AMSL"]),
     "run_bind_bad": ("run --bind 999.0.0.1 {ports}", ["999.0.0.1"]),
     "run_lockstep_no_port": ("run --lockstep {ports}", ["--lockstep", "--control-port"]),
+    "run_no_mavlink_no_bus": ("run --no-mavlink {ports}", ["--no-mavlink", "Zenoh bus"]),
+    "run_no_mavlink_link": ("run --no-mavlink --zenoh-connect tcp/127.0.0.1:9 --link "
+                            "udpout:127.0.0.1:5000", ["--no-mavlink", "--link"]),
+    "run_no_mavlink_processes": ("run --no-mavlink --processes 2 --count 4", ["--processes",
+                                                                            "--zenoh"]),
     "run_free_and_lockstep": ("run --free-run --lockstep", ["not allowed with"]),
     "run_config_missing": ("run --config {d}/missing.toml {ports}", ["missing.toml",
                                                                       "not found"]),

@@ -318,3 +318,29 @@ def _running(pid: int) -> bool:
             return f.read().split()[2] != "Z"   # (a zombie has ended)
     except FileNotFoundError:
         return False
+
+
+def test_zenoh_only_vehicles_beyond_250_over_two_processes():
+    """`--no-mavlink --zenoh EP --processes 2`: 300 vehicles (ids past MAVLink's 250) on the
+    bus at EP, each worker's share flying under the one clock."""
+    from zenoh_helpers import Watcher, free_tcp_port
+
+    ep = f"tcp/127.0.0.1:{free_tcp_port()}"
+    p = subprocess.Popen([sys.executable, "-m", "sitl", "run", "--count", "300", "--processes",
+                          "2", "--no-mavlink", "--zenoh", ep, "--free-run", "--duration", "4"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                         env=ENV)
+    lines = []
+    while "worker processes" not in (line := p.stdout.readline()):
+        assert line, p.stderr.read()
+        lines.append(line)
+    w = Watcher(ep, "default")
+    try:
+        w.wait(lambda: w.latest(300) and w.latest(1) and w.latest(151), 60, "states of 1, 151, 300")
+    finally:
+        w.close()
+        out, err = p.communicate(timeout=60)
+    assert p.returncode == 0, err
+    ready = [x for x in lines if " ready (" in x]
+    assert len(ready) == 300 and "sitl: vehicle 300 ready (id 300, instance 299" in ready[-1]
+    assert "stopped at t = 4.000 s" in out

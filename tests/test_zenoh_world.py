@@ -176,3 +176,29 @@ def test_real_time_world_paces_the_world_clock():
         # both workers follow the paced clock (no lockstep: a late state may be skipped)
         latest = [w.latest(v).t_us for v in ids]
         assert max(latest) - min(latest) <= 500_000, latest
+
+
+def test_zenoh_only_workers_fly_vehicles_beyond_mavlinks_250_ids():
+    """`--no-mavlink` workers: no MAVLink links (so no system-id limit), 2 x 130 vehicles in
+    one lockstep world, ids 1..260; vehicle 260 obeys a command over the bus and flies."""
+    world = f"z{os.getpid()}x{free_tcp_port()}"
+    ep = f"tcp/127.0.0.1:{free_tcp_port()}"
+    with ExitStack() as stack:
+        coord = stack.enter_context(stopping(_popen(["world", "--name", world, "--listen", ep])))
+        read_until(coord, "ready")
+        w = Watcher(ep, world, mode="client")
+        stack.callback(w.close)
+        ready = []
+        for _ in range(2):
+            p = stack.enter_context(stopping(_popen(
+                ["run", "--world", world, "--connect", ep, "--count", "130", "--no-mavlink"])))
+            ready += [x for x in read_until(p, "worker ") if " ready (" in x]
+        assert len(ready) == 260 and all("no MAVLink links (Zenoh only)" in x for x in ready)
+        assert "sitl: vehicle 260 ready (id 260, instance 259" in ready[-1]
+        ids = list(range(1, 261))
+        w.wait(lambda: _min_t(w, ids) >= 0, 120, "260 vehicles")
+        assert w.command(260, {"cmd": "arm"})["accepted"]
+        assert w.command(260, {"cmd": "takeoff", "altitude": 3})["accepted"]
+        w.wait(lambda: w.latest(260).pos_ned_m[2] < -2.5, 120, "vehicle 260 climbing")
+        t = _min_t(w, ids)
+        assert _in_lock(w, [1, 130, 131, 260], t - 200_000, t) >= 10   # one clock for all

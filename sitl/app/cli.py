@@ -130,6 +130,10 @@ def _add_run_parser(sub) -> None:
                      help="the GCS link is bound to PORT+I")
     run.add_argument("--bind", default="127.0.0.1", metavar="HOST",
                      help="address of the default links (another interface only when named)")
+    run.add_argument("--no-mavlink", action="store_true",
+                     help="no MAVLink links: the vehicles are on the Zenoh bus only (needs "
+                     "--zenoh, --zenoh-connect or --connect); any number of vehicles, ids "
+                     "beyond MAVLink's 250")
     run.add_argument("--signing-key-file", metavar="FILE",
                      help="MAVLink 2 signing: 32 raw bytes or 64 hex characters; sign all "
                           "telemetry, act only on validly signed commands/setpoints/sets")

@@ -59,7 +59,7 @@ def _boot_beacon(args: argparse.Namespace) -> "BootBeacon":
     from sitl.links.mavlink.boot import BootBeacon
 
     beacon = BootBeacon()
-    for i in _boot_instances(args):
+    for i in [] if args.no_mavlink else _boot_instances(args):
         if max(args.api_local_base, args.api_port_base, args.gcs_local_base) + i > 65535:
             break
         if i + 1 > 255:   # no such MAVLink system id: the loader says so properly
@@ -141,6 +141,8 @@ def _check(args: argparse.Namespace, parser: argparse.ArgumentParser):
                           "sitl run flies the autopilot; open-loop [input] scenarios are for "
                           "sitl simulate")
     args.plan = read_plan(args.mission) if args.mission else None   # whole, before any link
+    if args.no_mavlink:
+        _check_no_mavlink(args, parser)
     if args.lockstep and args.control_port is None:
         parser.error("--lockstep needs --control-port (the simulation waits for step requests)")
     if args.truth_log and Path(args.truth_log).is_dir():
@@ -164,6 +166,19 @@ def _check(args: argparse.Namespace, parser: argparse.ArgumentParser):
     return scenario, links, signing_key
 
 
+def _check_no_mavlink(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
+    """--no-mavlink leaves the Zenoh bus as the vehicles' only way in and out."""
+    if args.processes > 1 and not args.zenoh:
+        parser.error("--no-mavlink with --processes needs --zenoh ENDPOINT (the bus the "
+                     "vehicles are on): the workers' own bus is reachable by nobody")
+    if not zenoh_cli.wanted(args):
+        parser.error("--no-mavlink needs a Zenoh bus (--zenoh, --zenoh-connect, or --world "
+                     "with --connect): without one nothing could reach the vehicles")
+    for given, name in ((args.link, "--link"), (args.signing_key_file, "--signing-key-file")):
+        if given:
+            parser.error(f"--no-mavlink: {name} configures a MAVLink link; drop one of them")
+
+
 def _build(args: argparse.Namespace, scenario, links, signing_key,
            beacon: "BootBeacon", zen) -> tuple["Runtime", list[str]]:
     from sitl.app.vehicles import LinkPorts, RunOptions, build_runtime
@@ -175,7 +190,7 @@ def _build(args: argparse.Namespace, scenario, links, signing_key,
         instance=zen.instance if world_instance else args.instance, shard=args.shard,
         count=args.count, speed_factor=args.speed_factor, free_run=args.free_run,
         lockstep=args.lockstep or (zen is not None and zen.lockstep), home=args.home,
-        extra_links=links,
+        extra_links=links, mavlink=not args.no_mavlink,
         log_dir=Path(args.log) if args.log else None, duration_s=args.duration,
         log_from_boot=args.log_from_boot, tlog_wall_time=args.tlog_wall_time,
         signing_key=signing_key, ftp_root=Path(args.ftp_root) if args.ftp_root else None,

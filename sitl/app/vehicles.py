@@ -54,6 +54,7 @@ class RunOptions:
     extra_links: tuple[EndpointSpec, ...] = ()   # per vehicle, port + instance offset
     log_dir: Path | None = None
     gcs_link: bool = True
+    mavlink: bool = True              # False: no links at all (the vehicles are on Zenoh only)
     duration_s: float | None = None   # stop after this much simulated time
     signing_key: bytes | None = dataclasses.field(default=None, repr=False)  # MAVLink 2 signing
     log_from_boot: bool = False       # the first ULog starts at boot (PX4's SDLOG_MODE 1)
@@ -94,11 +95,13 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
     if options.shard is not None:   # (checked by the sharded run that made us)
         members = members[options.shard[0]:options.shard[1]]
     too_high = [m.instance for m in members if m.sysid > MAX_MAVLINK_SYSID]
-    if too_high:
+    if too_high and options.mavlink:
         raise ValueError(f"MAVLink system ids go up to {MAX_MAVLINK_SYSID}: instance "
                          f"{too_high[0]} would be system id {too_high[0] + 1}; fly at most "
-                         f"{MAX_MAVLINK_SYSID} vehicles per MAVLink world (more: sitl.api)")
-    _check_ports(options, max(m.instance for m in members))
+                         f"{MAX_MAVLINK_SYSID} vehicles per MAVLink world (more: --no-mavlink "
+                         "on the Zenoh bus, or sitl.api)")
+    if options.mavlink:
+        _check_ports(options, max(m.instance for m in members))
     settings = RunSettings.of(scenario, home=options.home, ground=True)
     warm_up_kernels(members[0].vehicle, settings)   # before "ready": no stall at the first tick
     sim = build_fleet(members, settings, scenario.config.params if scenario else None)
@@ -114,6 +117,11 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
     roots = [vehicle_dir(log_dir, m.sysid) if log_dir else None for m in members]
     for k, member in enumerate(members):
         i, sysid = member.instance, member.sysid
+        if not options.mavlink:
+            n, e, d = member.initial.pos_ned_m
+            lines.append(f"sitl: vehicle {sysid} ready (id {sysid}, instance {i}, start NED "
+                         f"{n:g},{e:g},{d:g} m): no MAVLink links (Zenoh only)")
+            continue
         lat0, lon0, alt0 = engine.ports[k].origin   # its local frame's geodetic origin
         ctx = LinkContext(sysid=sysid, motor_order=px4.px4_motor_order(sim.models[k].rotors),
                           wall_epoch_us=wall_epoch_us, home_alt_m=alt0, home_lat_deg=lat0,
@@ -150,7 +158,7 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
         lines.append(f"sitl: vehicle {sysid} ready (sysid {sysid}, component 1, instance {i}, "
                      f"start NED {n:g},{e:g},{d:g} m): " + "; ".join(desc))
     api_ports = {p.api_remote_base + m.instance for m in members}
-    if options.gcs_link and p.gcs_remote in api_ports:
+    if options.mavlink and options.gcs_link and p.gcs_remote in api_ports:
         lines.append(f"sitl: warning: an API link sends to {p.gcs_remote}, the GCS port; choose "
                      "another --api-port-base or --gcs-port")
     clock = ClockControl(_clock_kind(options), options.speed_factor, sim.physics_dt_us)

@@ -34,7 +34,7 @@ INFO = "info"
 
 MESSAGE_LIMITS = JsonLimits(max_bytes=1024, max_depth=1)
 MAX_T_US = 2**62                 # world time (146 000 years)
-MAX_JOIN_COUNT = 255             # vehicles per worker (MAVLink system ids)
+MAX_JOIN_COUNT = 4096            # vehicles per worker (more than MAVLink's ids: --no-mavlink)
 MAX_CONTROL_DT_US = 1_000_000
 MAX_STEP_US = 1_000_000          # a sync period longer than this would stall the clients
 WORKER_ID = re.compile(r"[A-Za-z0-9_.-]{1,32}")   # one key chunk
@@ -93,7 +93,7 @@ def parse_join(count: str | None, worker: str | None) -> JoinRequest:
     """The parameters of a join query (strings, as Zenoh gives them)."""
     n = 1
     if count is not None:
-        if not (0 < len(count) <= 3 and count.isascii() and count.isdigit()) or \
+        if not (0 < len(count) <= 4 and count.isascii() and count.isdigit()) or \
                 not 1 <= int(count) <= MAX_JOIN_COUNT:
             raise Refused(f"count must be an integer 1..{MAX_JOIN_COUNT}, got {shown(count)}")
         n = int(count)

@@ -3,7 +3,9 @@
 - world_lockstep: a `sitl world` coordinator (in this process, embedded router) and 4 worker
   processes (`sitl run --world --connect --count 4`) on loopback; control periods (4 ms) of
   world time per wall second, measured over WALL_S once every worker is in; with one world
-  step per control period, and with the default sync period (a step of 5 periods).
+  step per control period, and with the default sync period (a step of 5 periods); and
+  4 Zenoh-only workers (`--no-mavlink`) x 250 vehicles at the default sync period, as x real
+  time.
 - states_1000: 1000 headless vehicles (sitl.api.Sim) with the state publisher at 50 Hz in
   this process, stepped as fast as they go; a subscriber in another process counts the state
   messages it receives per wall second (and the publisher's offered rate).
@@ -55,25 +57,30 @@ def _free_tcp_port() -> int:
     return port
 
 
-def world_lockstep(fig: Figures, sync_periods: int) -> None:
+def world_lockstep(fig: Figures, sync_periods: int, per_worker: int = 4) -> None:
     from sitl.testing.vehicle import free_udp_port_blocks
     from sitl.world.coordinator import Coordinator
 
     ep = f"tcp/127.0.0.1:{_free_tcp_port()}"
     coord = Coordinator("benchw", [ep], sync_periods=sync_periods, say=lambda _t: None)
     threading.Thread(target=coord.run, daemon=True).start()
-    api, api_local, gcs_local, gcs = free_udp_port_blocks(4, WORKERS * 4 + 1)
+    # a world of more vehicles than MAVLink has system ids: Zenoh-only workers
+    links = ["--no-mavlink"]
+    if WORKERS * per_worker <= 250:
+        api, api_local, gcs_local, gcs = free_udp_port_blocks(4, WORKERS * per_worker + 1)
+        links = ["--api-port-base", str(api), "--api-local-base", str(api_local),
+                 "--gcs-port", str(gcs), "--gcs-local-base", str(gcs_local)]
     procs = []
     try:
         for _ in range(WORKERS):
             p = subprocess.Popen([sys.executable, "-m", "sitl", "run", "--world", "benchw",
-                                  "--connect", ep, "--count", "4", "--api-port-base", str(api),
-                                  "--api-local-base", str(api_local), "--gcs-port", str(gcs),
-                                  "--gcs-local-base", str(gcs_local)], stdout=subprocess.PIPE,
-                                 stderr=subprocess.DEVNULL, text=True, env=ENV, cwd=ROOT)
+                                  "--connect", ep, "--count", str(per_worker), *links],
+                                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                                 env=ENV, cwd=ROOT)
             procs.append(p)
-            while "worker " not in p.stdout.readline():
-                pass
+            while "worker " not in (line := p.stdout.readline()):
+                if not line:
+                    raise RuntimeError(f"a worker ended before joining (exit {p.wait()})")
         deadline = time.monotonic() + 30
         while len(coord.members) < WORKERS and time.monotonic() < deadline:
             time.sleep(0.05)
@@ -82,7 +89,11 @@ def world_lockstep(fig: Figures, sync_periods: int) -> None:
         time.sleep(WALL_S)
         steps, wall = coord.steps - s0, time.perf_counter() - t0
         x = f"{steps / wall * coord.control_dt_us * 1e-6:.2f}x real time"
-        if sync_periods == 1:   # (the figure's name from before sync periods existed)
+        if per_worker != 4:
+            fig.add(f"zenoh world lockstep, {WORKERS} workers x {per_worker} vehicles (sync "
+                    f"{sync_periods}, loopback): x real time",
+                    steps / wall * coord.control_dt_us * 1e-6, "x", target=1.0)
+        elif sync_periods == 1:   # (the figure's name from before sync periods existed)
             fig.add("zenoh world lockstep steps/s (4 workers x 4 vehicles, loopback)",
                     steps / wall, "steps/s", note=f"one step per control period, {x}")
         else:
@@ -145,6 +156,7 @@ def main(argv: list[str] | None = None) -> int:
 
     world_lockstep(fig, 1)
     world_lockstep(fig, DEFAULT_SYNC_PERIODS)
+    world_lockstep(fig, DEFAULT_SYNC_PERIODS, per_worker=250)
     states_1000(fig)
     fig.write(args.json)
     return 0
