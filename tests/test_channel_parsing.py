@@ -223,11 +223,12 @@ def test_id_reservations_stay_bounded_under_a_flood_of_joins():
     rng = random.Random(3)
     ids.reserve("real", 4)
     ids.confirm("real")
-    for k in range(20_000):
-        ids.reserve(f"w{k}", rng.randint(1, 255))
-    assert ids.pending == 32
+    for k in range(20_000):   # (32 joins of the largest count would hold every id)
+        ids.reserve(f"w{k}", rng.choice([1, 255, pr.MAX_JOIN_COUNT]))
+    assert ids.pending <= 32
     assert ids.of("real") == (1, 4)                        # a confirmed worker keeps its ids
-    assert ids.reserve("late", 255) < 4 + 33 * 255         # and a join still gets ids
+    late = ids.reserve("late", pr.MAX_JOIN_COUNT)          # and a join still gets ids
+    assert 4 <= late <= 65535 - pr.MAX_JOIN_COUNT
     with pytest.raises(Refused, match="already"):
         ids.reserve("real", 1)
 

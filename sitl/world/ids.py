@@ -2,8 +2,8 @@
 token appears, never handed out again once confirmed.
 
 Anyone on the bus can ask to join, so reservations are bounded: at most MAX_PENDING wait for
-their worker at once; a newer join drops the oldest waiting one and its instances go back to
-be handed out again (nobody flew them).  Instances stay below MAX_INSTANCES (vehicle ids fit
+their worker at once, and a newer join drops the oldest waiting one (also when the waiting
+ones hold every free id) and its instances go back to be handed out again (nobody flew them).  Instances stay below MAX_INSTANCES (vehicle ids fit
 the state layout's 16 bits).
 """
 
@@ -36,7 +36,15 @@ class VehicleIds:
         while len(self._pending) >= self.max_pending:
             _, dropped = self._pending.popitem(last=False)
             self._release(dropped)
-        first = self._take(count)
+        while True:
+            try:
+                first = self._take(count)
+                break
+            except Refused:   # the ids are all waiting for workers: the oldest wait goes
+                if not self._pending:
+                    raise
+                _, dropped = self._pending.popitem(last=False)
+                self._release(dropped)
         self._pending[worker] = (first, count)
         return first
 
