@@ -190,5 +190,6 @@ def test_sitl_run_refuses_more_vehicles_than_mavlink_system_ids():
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [
         "sitl: error: MAVLink system ids go up to 250: instance 250 would be system id 251; "
-        "fly at most 250 vehicles per MAVLink world (more: sitl.api)"]
+        "fly at most 250 vehicles per MAVLink world (more: --no-mavlink on the Zenoh bus, or "
+        "sitl.api)"]
     assert len(Sim(count=300).vehicles) == 300    # headless fleets have no such limit

@@ -9,6 +9,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 
 from pymavlink.dialects.v20 import common as mav
 
@@ -31,15 +32,29 @@ def _collect(sock: socket.socket, source_port: int, out: list[bytes],
             out.append(data)
 
 
+def _listen(port: int, source_port: int) -> tuple[list[bytes], Callable[[], None]]:
+    """The datagrams arriving on port from source_port (collected on a thread) and the
+    function that stops collecting."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", port))
+    datagrams: list[bytes] = []
+    done = threading.Event()
+    reader = threading.Thread(target=_collect, args=(sock, source_port, datagrams, done),
+                              daemon=True)
+    reader.start()
+
+    def stop() -> None:
+        done.set()
+        reader.join()
+        sock.close()
+
+    return datagrams, stop
+
+
 def _free_run(sim_s: float) -> list[bytes]:
     """The datagrams a `sitl run --free-run --duration sim_s` sends to its API port."""
     api, gcs, api_local, gcs_local = free_udp_ports(4)
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind(("127.0.0.1", api))
-    datagrams: list[bytes] = []
-    done = threading.Event()
-    reader = threading.Thread(target=_collect, args=(sock, api_local, datagrams, done), daemon=True)
-    reader.start()
+    datagrams, stop = _listen(api, api_local)
     try:
         proc = subprocess.run(
             [sys.executable, "-m", "sitl", "run", "--free-run", "--duration", str(sim_s),
@@ -48,9 +63,7 @@ def _free_run(sim_s: float) -> list[bytes]:
             capture_output=True, text=True, timeout=120)
         assert proc.returncode == 0, proc.stderr
     finally:
-        done.set()
-        reader.join()
-        sock.close()
+        stop()
     return datagrams
 
 
@@ -79,12 +92,7 @@ def test_free_run_packs_control_periods_together_and_loses_nothing():
 
 def test_lockstep_packs_a_chunks_periods_together_and_sends_all_when_it_stops():
     api, gcs, api_local, gcs_local, control = free_udp_ports(5)
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind(("127.0.0.1", api))
-    datagrams: list[bytes] = []
-    done = threading.Event()
-    reader = threading.Thread(target=_collect, args=(sock, api_local, datagrams, done), daemon=True)
-    reader.start()
+    datagrams, stop = _listen(api, api_local)
     proc = subprocess.Popen(
         [sys.executable, "-m", "sitl", "run", "--lockstep", "--control-port", str(control),
          "--api-port-base", str(api), "--api-local-base", str(api_local),
@@ -107,9 +115,7 @@ def test_lockstep_packs_a_chunks_periods_together_and_sends_all_when_it_stops():
     finally:
         proc.terminate()
         _, err = proc.communicate(timeout=30)   # (reads the rest of stdout too)
-        done.set()
-        reader.join()
-        sock.close()
+        stop()
     assert proc.returncode == 0, err
     parser = mav.MAVLink(None)
     seqs, periods_per_datagram = [], []

@@ -248,7 +248,7 @@ def test_hostile_world_messages_are_refused_and_the_world_goes_on(worker):
         done.put(data)
     step.undeclare()
     done.undeclare()
-    joins = [(count, "ok") for count in (cf.HUGE, "NaN", "-1", "0", "256", "true", "1.5",
+    joins = [(count, "ok") for count in (cf.HUGE, "NaN", "-1", "0", "4097", "true", "1.5",
                                          "[1]", "x" * 100_000)]
     joins += [("1", worker_id) for worker_id in ("x" * 33, "a b", "Ω", "x" * 100_000)]
     for count, worker_id in joins:

@@ -19,7 +19,7 @@ from sitl.links.tlog import TlogWriter
 from sitl.output.logfile import LogAlarm
 from sitl.output.log_dirs import vehicle_dir
 from sitl.engine.build import (
-    MAX_MAVLINK_SYSID, RunSettings, build_fleet, default_vehicle, fleet_members,
+    MAX_MAVLINK_SYSID, FleetMember, RunSettings, build_fleet, default_vehicle, fleet_members,
     warm_up_kernels,
 )
 from sitl.engine.clock import ClockKind
@@ -83,6 +83,17 @@ def _check_ports(options: RunOptions, top_instance: int) -> None:
                              f"{base + top_instance}, beyond 65535; choose a lower port")
 
 
+def _check_mavlink(options: RunOptions, members: list[FleetMember]) -> None:
+    """Every vehicle has a MAVLink system id and its ports exist, or one clear error."""
+    too_high = [m.instance for m in members if m.sysid > MAX_MAVLINK_SYSID]
+    if too_high:
+        raise ValueError(f"MAVLink system ids go up to {MAX_MAVLINK_SYSID}: instance "
+                         f"{too_high[0]} would be system id {too_high[0] + 1}; fly at most "
+                         f"{MAX_MAVLINK_SYSID} vehicles per MAVLink world (more: --no-mavlink "
+                         "on the Zenoh bus, or sitl.api)")
+    _check_ports(options, max(m.instance for m in members))
+
+
 def build_runtime(options: RunOptions, scenario: Scenario | None = None,
                   beacon: BootBeacon | None = None) -> tuple[Runtime, list[str]]:
     """The simulation, its links (sockets bound, or taken over from the boot beacon) and the
@@ -94,14 +105,8 @@ def build_runtime(options: RunOptions, scenario: Scenario | None = None,
     members = fleet_members(scenario, options.count, options.instance)
     if options.shard is not None:   # (checked by the sharded run that made us)
         members = members[options.shard[0]:options.shard[1]]
-    too_high = [m.instance for m in members if m.sysid > MAX_MAVLINK_SYSID]
-    if too_high and options.mavlink:
-        raise ValueError(f"MAVLink system ids go up to {MAX_MAVLINK_SYSID}: instance "
-                         f"{too_high[0]} would be system id {too_high[0] + 1}; fly at most "
-                         f"{MAX_MAVLINK_SYSID} vehicles per MAVLink world (more: --no-mavlink "
-                         "on the Zenoh bus, or sitl.api)")
     if options.mavlink:
-        _check_ports(options, max(m.instance for m in members))
+        _check_mavlink(options, members)
     settings = RunSettings.of(scenario, home=options.home, ground=True)
     warm_up_kernels(members[0].vehicle, settings)   # before "ready": no stall at the first tick
     sim = build_fleet(members, settings, scenario.config.params if scenario else None)
