@@ -302,22 +302,28 @@ def test_worker_ids_set_aside_are_the_ones_a_join_gets():
 def test_workers_end_when_the_run_that_started_them_is_killed():
     p, _, lines = _start("--processes", "2", "--speed-factor", "2")
     pids = [int(x) for x in re.findall(r"pid (\d+)", lines[-1])]
+    started = {pid: _start_time(pid) for pid in pids}
+    assert all(started.values()), started
     p.kill()
     p.wait()
     deadline = time.monotonic() + 15.0
     alive = pids
     while alive and time.monotonic() < deadline:
         time.sleep(0.2)
-        alive = [pid for pid in pids if _running(pid)]
+        alive = [pid for pid in pids if _start_time(pid) == started[pid]]
     assert not alive, f"workers {alive} outlived their parent"
 
 
-def _running(pid: int) -> bool:
+def _start_time(pid: int) -> str | None:
+    """When process pid started (clock ticks since boot), None once it ended (or is a
+    zombie).  The start time tells the worker from a later process or thread that got its
+    number: this machine's 32 768 ids wrap within a test run that starts many threads."""
     try:
         with open(f"/proc/{pid}/stat") as f:
-            return f.read().split()[2] != "Z"   # (a zombie has ended)
+            fields = f.read().rpartition(")")[2].split()   # (after the command's name)
     except FileNotFoundError:
-        return False
+        return None
+    return None if fields[0] == "Z" else fields[19]
 
 
 def test_zenoh_only_vehicles_beyond_250_over_two_processes():
@@ -344,3 +350,46 @@ def test_zenoh_only_vehicles_beyond_250_over_two_processes():
     ready = [x for x in lines if " ready (" in x]
     assert len(ready) == 300 and "sitl: vehicle 300 ready (id 300, instance 299" in ready[-1]
     assert "stopped at t = 4.000 s" in out
+
+
+@pytest.mark.parametrize("processes", ["1", "2"])
+def test_a_burst_of_signals_still_stops_the_run(processes):
+    """SIGTERM after SIGTERM (as a sharded worker gets one per thread of its dying parent, or
+    a user's impatient Ctrl-C): each handler only asks to stop, so none waits for a lock an
+    interrupted one holds, and the run ends with exit 0."""
+    p, _, _ = _start("--processes", processes, "--speed-factor", "2") if processes == "2" \
+        else _start_one("--speed-factor", "2")
+    for _ in range(300):
+        p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 0, err
+    assert "sitl: stopped at t = " in out
+
+
+def _start_one(*args: str) -> tuple[subprocess.Popen, list[str], list[str]]:
+    """One `sitl run` process (4 vehicles), up to its last ready line."""
+    ports = _ports(4)
+    p = subprocess.Popen([sys.executable, "-m", "sitl", "run", "--count", "4", *args, *ports],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                         env=ENV)
+    lines = []
+    while len(lines) < 4:
+        line = p.stdout.readline()
+        assert line, p.stderr.read()
+        if " ready (" in line:
+            lines.append(line)
+    return p, ports, lines
+
+
+def test_a_burst_of_signals_still_stops_a_world():
+    from zenoh_helpers import free_tcp_port
+
+    p = subprocess.Popen([sys.executable, "-m", "sitl", "world", "--name", "burst", "--listen",
+                          f"tcp/127.0.0.1:{free_tcp_port()}"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, cwd=ROOT, env=ENV)
+    while "ready" not in (line := p.stdout.readline()):
+        assert line, p.stderr.read()
+    for _ in range(300):
+        p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=30)
+    assert p.returncode == 0, err

@@ -279,7 +279,7 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser,
             close()
         raise
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: runtime.stop())
+        signal.signal(sig, runtime.stop_from_signal)
     for line in lines:
         print(line, flush=True)
     if args.shard is not None:

@@ -58,6 +58,7 @@ class Runtime:
         self.instances = instances
         self.end_us = end_us
         self.stop_event = threading.Event()
+        self._stop_asked = False   # by a signal handler (see stop_from_signal)
         self.world = None   # other vehicles' states (a Zenoh world), when there is one
         self.logs: list = []   # flight logs closed with the links (anything with close())
         self._by_vehicle: dict[int, list[tuple[MavlinkLink, Reader]]] = {}
@@ -176,6 +177,9 @@ class Runtime:
             self._table.emit(sim.t_us, self._columns.tick())
         clock.start(sim.t_us, sim.physics_steps)
         while not self.stop_event.is_set():
+            if self._stop_asked:
+                self.stop_event.set()
+                break
             engine.drain_inbox()  # also while paused: commands are answered, links stay alive
             allowed = clock.allowance()
             if allowed == 0:
@@ -198,6 +202,14 @@ class Runtime:
 
     def stop(self) -> None:
         self.stop_event.set()
+
+    def stop_from_signal(self, *_: object) -> None:
+        """A SIGINT/SIGTERM handler: stop without taking a lock.  A handler runs on the main
+        thread (the simulation thread) between two bytecodes, possibly inside
+        ``stop_event.set()`` of an earlier signal; taking that lock again would wait forever
+        (a sharded run's worker gets SIGTERM once per thread of its dying parent).  The run
+        loop sees the flag within a control period or an idle wait."""
+        self._stop_asked = True
 
     def close(self) -> None:
         for link in self.links:

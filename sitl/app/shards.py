@@ -107,6 +107,7 @@ class ShardedRun:
         self.args = args
         self.endpoint = args.zenoh or _free_endpoint()
         self.stop_event = threading.Event()
+        self.stop_asked = False       # by a signal handler: no lock taken there (see _run)
         self._print_lock = threading.Lock()
         self._live = False            # world events are printed once every worker is ready
         kind = ClockKind.LOCKSTEP if args.lockstep else \
@@ -136,7 +137,7 @@ class ShardedRun:
     def _world_says(self, text: str) -> None:
         """World events after start-up, but not its membership: a worker that ends is told
         by watch() (the world tells the other workers' vehicles)."""
-        if self._live and not self.stop_event.is_set() and \
+        if self._live and not self.stopping() and \
                 not any(word in text for word in (" joined (", " left (")):
             self.say(text)
 
@@ -200,7 +201,7 @@ class ShardedRun:
         """True once every worker printed its ready lines (False: one exited first)."""
         for w in self.workers:
             while not w.ready.wait(POLL_S):
-                if self.stop_event.is_set():
+                if self.stopping():
                     return False
             if not w.ready_lines and w.proc.poll() is not None:
                 return False
@@ -222,9 +223,12 @@ class ShardedRun:
         self._live = True
         return True
 
+    def stopping(self) -> bool:
+        return self.stop_asked or self.stop_event.is_set()
+
     def watch(self) -> None:
         """Until stopped or every worker ended: tell each worker that dies."""
-        while not self.stop_event.wait(POLL_S):
+        while not (self.stop_event.wait(POLL_S) or self.stop_asked):
             running = 0
             for w in self.workers:
                 rc = w.proc.poll()
@@ -304,11 +308,13 @@ def run_sharded(args: argparse.Namespace, check: Callable[[], tuple]) -> int:
         run = ShardedRun(args, n, int(round(1e6 / rate_hz)), int(round(dt_s * 1e6)))
     except (ValueError, OSError) as exc:
         raise RunError(f"world clock on {args.zenoh or 'loopback'}: {exc}") from None
-    signalled = threading.Event()
+    signalled: list[int] = []
 
-    def on_signal(*_: object) -> None:
-        signalled.set()
-        run.stop_event.set()
+    def on_signal(signum: int, _frame: object) -> None:
+        # no lock here: a handler runs on the main thread between two bytecodes, possibly
+        # inside an earlier handler's Event.set(), and would wait for itself forever
+        signalled.append(signum)
+        run.stop_asked = True
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, on_signal)
@@ -320,4 +326,4 @@ def run_sharded(args: argparse.Namespace, check: Callable[[], tuple]) -> int:
             run.watch()
     finally:
         code = run.stop()
-    return code if ready or signalled.is_set() else 2   # (a worker could not start: it said why)
+    return code if ready or signalled else 2   # (a worker could not start: it said why)

@@ -71,7 +71,7 @@ def cmd_world(args: argparse.Namespace) -> int:
         print(f"sitl: error: {exc}", file=sys.stderr)
         return 2
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: coord.stop())
+        signal.signal(sig, coord.stop_from_signal)
     mode = "lockstep" if coord.lockstep else f"real time x{coord.speed_factor:g}"
     print(f"sitl: world {coord.world} ready: router on {', '.join(listen)} ({mode}, step "
           f"{coord.step_us} us = {coord.step_us // coord.control_dt_us} control periods)",

@@ -70,6 +70,7 @@ class Coordinator:
         self._joins = 0                          # bumped per join: re-send the pending step
         self._cv = threading.Condition()
         self._stop = threading.Event()
+        self._stop_asked = False   # by a signal handler (stop_from_signal)
         self.session = open_session("router", listen, connect)
         s, w = self.session, self.world
         self._step_pub = s.declare_publisher(keys.world(w, pr.STEP), express=True)
@@ -173,12 +174,12 @@ class Coordinator:
         """Advance the world clock until stop() (or duration_s of world time)."""
         end_us = None if duration_s is None else int(round(duration_s * 1e6))
         with self._cv:   # (a sharded run's workers all fly from t = 0)
-            while len(self.members) < self.wait_for and not self._stop.is_set():
+            while len(self.members) < self.wait_for and not self._stopping():
                 self._cv.wait(WAIT_S)
         wall0, t0 = time.perf_counter(), self.t_us
         if self.clock is not None:
             self.clock.start(self.t_us, self.t_us // self.clock.physics_dt_us)
-        while not self._stop.is_set() and (end_us is None or self.t_us < end_us):
+        while not self._stopping() and (end_us is None or self.t_us < end_us):
             try:
                 self._advance(wall0, t0)
                 self._report_counters()
@@ -237,7 +238,7 @@ class Coordinator:
         sent = time.monotonic()
         with self._cv:
             joins = self._joins
-            while not self._stop.is_set():
+            while not self._stopping():
                 if not self.members:
                     return False
                 if all(self.reached.get(w, -1) >= target for w in self.members):
@@ -252,6 +253,15 @@ class Coordinator:
                         self._cv.acquire()
                     sent = time.monotonic()
         return False
+
+    def _stopping(self) -> bool:
+        return self._stop_asked or self._stop.is_set()
+
+    def stop_from_signal(self, *_: object) -> None:
+        """A SIGINT/SIGTERM handler: stop without taking a lock (a handler may run inside
+        the ``_stop.set()`` of an earlier signal, on this thread: taking that lock again would
+        wait forever); the clock's loops see the flag within WAIT_S."""
+        self._stop_asked = True
 
     def stop(self) -> None:
         self._stop.set()
