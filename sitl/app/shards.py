@@ -308,12 +308,10 @@ def run_sharded(args: argparse.Namespace, check: Callable[[], tuple]) -> int:
         run = ShardedRun(args, n, int(round(1e6 / rate_hz)), int(round(dt_s * 1e6)))
     except (ValueError, OSError) as exc:
         raise RunError(f"world clock on {args.zenoh or 'loopback'}: {exc}") from None
-    signalled: list[int] = []
 
-    def on_signal(signum: int, _frame: object) -> None:
+    def on_signal(*_: object) -> None:
         # no lock here: a handler runs on the main thread between two bytecodes, possibly
         # inside an earlier handler's Event.set(), and would wait for itself forever
-        signalled.append(signum)
         run.stop_asked = True
 
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -326,4 +324,4 @@ def run_sharded(args: argparse.Namespace, check: Callable[[], tuple]) -> int:
             run.watch()
     finally:
         code = run.stop()
-    return code if ready or signalled else 2   # (a worker could not start: it said why)
+    return code if ready or run.stop_asked else 2   # (a worker could not start: it said why)

@@ -3,8 +3,8 @@ token appears, never handed out again once confirmed.
 
 Anyone on the bus can ask to join, so reservations are bounded: at most MAX_PENDING wait for
 their worker at once, and a newer join drops the oldest waiting one (also when the waiting
-ones hold every free id) and its instances go back to be handed out again (nobody flew them).  Instances stay below MAX_INSTANCES (vehicle ids fit
-the state layout's 16 bits).
+ones hold every free id) and its instances go back to be handed out again (nobody flew
+them).  Instances stay below MAX_INSTANCES (vehicle ids fit the state layout's 16 bits).
 """
 
 from __future__ import annotations
@@ -34,8 +34,7 @@ class VehicleIds:
         if worker in self._pending or worker in self._confirmed:
             raise Refused(f"worker id {worker!r} is already in this world")
         while len(self._pending) >= self.max_pending:
-            _, dropped = self._pending.popitem(last=False)
-            self._release(dropped)
+            self._drop_oldest()
         while True:
             try:
                 first = self._take(count)
@@ -43,10 +42,14 @@ class VehicleIds:
             except Refused:   # the ids are all waiting for workers: the oldest wait goes
                 if not self._pending:
                     raise
-                _, dropped = self._pending.popitem(last=False)
-                self._release(dropped)
+                self._drop_oldest()
         self._pending[worker] = (first, count)
         return first
+
+    def _drop_oldest(self) -> None:
+        """Forget the oldest join still waiting for its worker; its ids are free again."""
+        _, dropped = self._pending.popitem(last=False)
+        self._release(dropped)
 
     def assign(self, worker: str, first: int, count: int) -> None:
         """Set aside instances first..first+count-1 for a worker that joins later under this

@@ -93,8 +93,9 @@ def parse_join(count: str | None, worker: str | None) -> JoinRequest:
     """The parameters of a join query (strings, as Zenoh gives them)."""
     n = 1
     if count is not None:
-        if not (0 < len(count) <= 4 and count.isascii() and count.isdigit()) or \
-                not 1 <= int(count) <= MAX_JOIN_COUNT:
+        digits = 0 < len(count) <= len(str(MAX_JOIN_COUNT)) and count.isascii() and \
+            count.isdigit()   # (before int(): a huge string of digits costs its conversion)
+        if not digits or not 1 <= int(count) <= MAX_JOIN_COUNT:
             raise Refused(f"count must be an integer 1..{MAX_JOIN_COUNT}, got {shown(count)}")
         n = int(count)
     return JoinRequest(n, None if worker is None else worker_id(worker))
