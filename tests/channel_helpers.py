@@ -20,7 +20,8 @@ import zenoh
 
 from live_vehicle import ROOT, free_udp_ports, live_vehicle
 from sitl.links.control import ControlClient
-from zenoh_helpers import Watcher, free_tcp_port, read_until, stopping
+from sitl.testing.ports import free_tcp_port
+from zenoh_helpers import Watcher, read_until, stopping
 
 HOVER_ALT_M = 2.5
 HOLD_TOL_M = 0.3            # the hover may not move more than this while under fire

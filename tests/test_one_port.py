@@ -13,12 +13,13 @@ from pymavlink.dialects.v20 import common as M  # noqa: E402
 
 from conftest import joined_texts  # noqa: E402
 from live_vehicle import live_vehicle  # noqa: E402
-from zenoh_helpers import Watcher, free_tcp_port  # noqa: E402
+from zenoh_helpers import Watcher  # noqa: E402
 
 from sitl.api import Sim  # noqa: E402
 from sitl.autopilot import commands as cmd  # noqa: E402
 from sitl.autopilot.modes import FlightMode  # noqa: E402
 from sitl.autopilot.setpoint import SP_VEL  # noqa: E402
+from sitl.testing.ports import free_tcp_port  # noqa: E402
 
 CLAMP_TEXT = "Offboard setpoint clamped: horizontal velocity (MPC_XY_VEL_MAX)"
 VEL_ONLY = 0b110111000111          # SET_POSITION_TARGET_LOCAL_NED: velocity only

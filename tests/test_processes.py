@@ -17,7 +17,7 @@ from pymavlink import mavutil
 from live_vehicle import ROOT, live_vehicle
 from sitl.app.shards import split
 from sitl.app.truth_merge import TruthMerger
-from sitl.testing.vehicle import free_udp_port_blocks
+from sitl.testing.ports import free_tcp_port, free_udp_port_blocks
 
 # CPU-heavy: one xdist worker runs this group in turn (make test uses --dist loadgroup)
 pytestmark = pytest.mark.xdist_group("heavy")
@@ -329,7 +329,7 @@ def _start_time(pid: int) -> str | None:
 def test_zenoh_only_vehicles_beyond_250_over_two_processes():
     """`--no-mavlink --zenoh EP --processes 2`: 300 vehicles (ids past MAVLink's 250) on the
     bus at EP, each worker's share flying under the one clock."""
-    from zenoh_helpers import Watcher, free_tcp_port
+    from zenoh_helpers import Watcher
 
     ep = f"tcp/127.0.0.1:{free_tcp_port()}"
     p = subprocess.Popen([sys.executable, "-m", "sitl", "run", "--count", "300", "--processes",
@@ -382,7 +382,6 @@ def _start_one(*args: str) -> tuple[subprocess.Popen, list[str], list[str]]:
 
 
 def test_a_burst_of_signals_still_stops_a_world():
-    from zenoh_helpers import free_tcp_port
 
     p = subprocess.Popen([sys.executable, "-m", "sitl", "world", "--name", "burst", "--listen",
                           f"tcp/127.0.0.1:{free_tcp_port()}"], stdout=subprocess.PIPE,

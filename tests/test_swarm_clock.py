@@ -19,6 +19,7 @@ from mavsdk.logging import log_subscribe
 from async_helpers import connect_autopilot, negate, poll
 from conftest import M, quiet
 from live_vehicle import ROOT, free_udp_ports, live_vehicle
+from sitl.testing.ports import free_udp_port_blocks
 from sitl.links.control import ControlClient
 
 # CPU-heavy or timing-sensitive: one xdist worker runs this group in turn (make test uses
@@ -112,7 +113,7 @@ def _sitl(*args: str) -> subprocess.Popen:
 
 
 def _private_ports() -> list[str]:
-    api, api_local, gcs, gcs_local = free_udp_ports(4)
+    api, api_local, gcs, gcs_local = free_udp_port_blocks(4, 8)   # (a swarm's port bases)
     return ["--api-port-base", str(api), "--api-local-base", str(api_local), "--gcs-port",
             str(gcs), "--gcs-local-base", str(gcs_local)]
 

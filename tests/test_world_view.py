@@ -11,7 +11,7 @@ from sitl.api import Sim
 from sitl.links.zenoh import codec
 from sitl.links.zenoh.bus import VehicleBus, WorldView
 from sitl.links.zenoh.session import open_session
-from zenoh_helpers import free_tcp_port
+from sitl.testing.ports import free_tcp_port
 
 WORLD = "viewtest"
 

@@ -9,7 +9,8 @@ import math
 from pymavlink.dialects.v20 import common as M
 
 from live_vehicle import live_vehicle
-from zenoh_helpers import Watcher, free_tcp_port
+from sitl.testing.ports import free_tcp_port
+from zenoh_helpers import Watcher
 
 NAN = math.nan
 PERIOD_US = 20_000     # 50 Hz

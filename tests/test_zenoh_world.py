@@ -14,8 +14,8 @@ from contextlib import ExitStack
 import pytest
 
 from live_vehicle import ROOT
-from sitl.testing.vehicle import free_udp_port_blocks
-from zenoh_helpers import Watcher, free_tcp_port, read_until, stopping
+from sitl.testing.ports import free_tcp_port, free_udp_port_blocks
+from zenoh_helpers import Watcher, read_until, stopping
 
 # CPU-heavy or timing-sensitive: one xdist worker runs this group in turn (make test uses
 # --dist loadgroup), so a 20x clock is never starved by a 12-vehicle world next door

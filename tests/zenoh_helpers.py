@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import signal
-import socket
 import subprocess
 import threading
 import time
@@ -15,14 +14,6 @@ from contextlib import contextmanager
 
 from sitl.links.zenoh import codec
 from sitl.links.zenoh.session import open_session
-
-
-def free_tcp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def read_until(proc: subprocess.Popen, needle: str) -> list[str]:

@@ -6,14 +6,19 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["LiveVehicle", "TruthState", "free_udp_ports", "live_vehicle"]
+__all__ = ["LiveVehicle", "TruthState", "free_tcp_port", "free_udp_port_blocks", "free_udp_ports",
+           "live_vehicle"]
 
 
 def __getattr__(name: str) -> Any:
-    if name in ("LiveVehicle", "free_udp_ports", "live_vehicle"):
+    if name in ("LiveVehicle", "live_vehicle"):
         from sitl.testing import vehicle
 
         return getattr(vehicle, name)
+    if name in ("free_tcp_port", "free_udp_port_blocks", "free_udp_ports"):
+        from sitl.testing import ports
+
+        return getattr(ports, name)
     if name == "TruthState":
         from sitl.testing.truth import TruthState
 

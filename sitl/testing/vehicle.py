@@ -10,9 +10,7 @@ they come, so a chatty vehicle never blocks on a full pipe.
 from __future__ import annotations
 
 import os
-import random
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -24,43 +22,11 @@ from pathlib import Path
 
 from sitl.testing.harness import Harness
 from sitl.testing.output import ProcessOutput
+from sitl.testing.ports import free_udp_port_blocks, free_udp_ports
 
 STOP_TIMEOUT_S = 10.0
 READY_TIMEOUT_S = 180.0    # the first run after installing compiles every kernel
 TRUTH_RATE_HZ = 50.0       # ground-truth rows per second of an instrumented vehicle
-
-
-def free_udp_ports(n: int) -> list[int]:
-    """n distinct UDP ports free on 127.0.0.1 right now."""
-    socks, ports = [], []
-    for _ in range(n):
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind(("127.0.0.1", 0))
-        socks.append(s)
-        ports.append(s.getsockname()[1])
-    for s in socks:
-        s.close()
-    return ports
-
-
-def free_udp_port_blocks(n_blocks: int, size: int, attempts: int = 200) -> list[int]:
-    """Bases of n_blocks ranges of size consecutive UDP ports, all free on 127.0.0.1 now."""
-    rng = random.Random()
-    for _ in range(attempts):
-        base = rng.randrange(20000, 60000 - n_blocks * (size + 1))
-        socks = []
-        try:
-            for port in range(base, base + n_blocks * (size + 1)):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", port))
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-        return [base + k * (size + 1) for k in range(n_blocks)]
-    raise RuntimeError(f"no {n_blocks} blocks of {size} free UDP ports found")
 
 
 @dataclass

@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -29,6 +28,8 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(ROOT))
 from benchlib import Figures  # noqa: E402
+
+from sitl.testing.ports import free_tcp_port  # noqa: E402
 
 WALL_S = 5.0
 WORKERS = 4
@@ -49,19 +50,11 @@ print(n[0] - n0, time.perf_counter() - t0, flush=True)
 """
 
 
-def _free_tcp_port() -> int:
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 def world_lockstep(fig: Figures, sync_periods: int, per_worker: int = 4) -> None:
     from sitl.testing.vehicle import free_udp_port_blocks
     from sitl.world.coordinator import Coordinator
 
-    ep = f"tcp/127.0.0.1:{_free_tcp_port()}"
+    ep = f"tcp/127.0.0.1:{free_tcp_port()}"
     coord = Coordinator("benchw", [ep], sync_periods=sync_periods, say=lambda _t: None)
     threading.Thread(target=coord.run, daemon=True).start()
     # a world of more vehicles than MAVLink has system ids: Zenoh-only workers
@@ -119,7 +112,7 @@ def states_1000(fig: Figures) -> None:
 
     sim = Sim(count=HEADLESS_N)
     sim.run_for(0.2)   # compile and warm up before timing
-    ep = f"tcp/127.0.0.1:{_free_tcp_port()}"
+    ep = f"tcp/127.0.0.1:{free_tcp_port()}"
     session = open_session("peer", [ep])
     pub = StatePublisher(session, "bench", sim.simulation, [k + 1 for k in range(HEADLESS_N)],
                          50.0, sim.engine.ports)

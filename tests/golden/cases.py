@@ -34,9 +34,9 @@ def _simulate(scenario: Path, *extra: str) -> bytes:
 
 
 def _run(scenario: Path, duration_s: float, *extra: str) -> bytes:
-    from sitl.testing.vehicle import free_udp_ports
+    from sitl.testing.ports import free_udp_port_blocks
 
-    api, api_local, gcs, gcs_local = free_udp_ports(4)
+    api, api_local, gcs, gcs_local = free_udp_port_blocks(4, 8)   # (a swarm's port bases)
     with tempfile.TemporaryDirectory() as d:
         out = Path(d) / "truth.csv"
         subprocess.run([sys.executable, "-m", "sitl", "run", "--config", str(scenario),
