@@ -12,8 +12,10 @@ the setpoint row that the cascaded controller (sitl.autopilot.control) tracks.  
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -27,6 +29,7 @@ from sitl.autopilot.modes import CommandResult, FlightMode, LandedState, Refusal
 from sitl.autopilot.motor_test import MotorTest
 from sitl.autopilot.nav.base import NavContext
 from sitl.autopilot.nav.follow_target import FollowTargetMode
+from sitl.autopilot.nav.hold import HoldMode
 from sitl.autopilot.nav.orbit import OrbitMode, OrbitStatus
 from sitl.autopilot.nav.registry import build_modes
 from sitl.autopilot.nav.rtl import RtlPhases
@@ -34,6 +37,7 @@ from sitl.autopilot.notices import Outbox
 from sitl.autopilot.parameters import Parameters
 from sitl.autopilot.setpoint import SP_KIND, SetpointKind, setpoint_row
 from sitl.autopilot.state import AutopilotState
+from sitl.autopilot.steady import STATE_CHANGING, SteadySlot
 from sitl.physics.model import VehicleModel
 from sitl.physics.state import POS_D, VEL_D, VEL_E, VEL_N
 
@@ -71,6 +75,7 @@ class Autopilot:
         # what PX4's hover thrust estimator converges to (Stabilized's throttle centre)
         st.hover_thrust = min(1.0, self._weight_n / model.max_thrust_n)
         self._modes = modes
+        self.steady: SteadySlot | None = None   # the simulation's, when it skips steady ticks
 
     # ----------------------------------------------------------------- state the outside reads
     @property
@@ -323,6 +328,9 @@ class Autopilot:
         st = self.state
         st.t_s = t_s = t_us * 1e-6
         st.est = est
+        steady = self.steady
+        if steady is not None and steady.on:
+            steady.drop()
         if self._pending_air_start:
             self._pending_air_start = False
             self.guidance.hold_at(est)
@@ -348,3 +356,27 @@ class Autopilot:
                 self.motor_test_run.write(t_s, sp)
             return
         st.nav.update(dt_s, height, sp)  # type: ignore[union-attr]
+        if steady is not None and type(st.nav) is HoldMode:
+            self._steady_check(steady, dt_s, sp)
+
+    def _steady_check(self, steady: SteadySlot, dt_s: float, sp: np.ndarray) -> None:
+        """After a tick in Hold: is the vehicle steady (sitl.autopilot.steady)?"""
+        st, fs = self.state, self.failsafe
+        if st.armed and not self._pending_air_start and st.land_detector.steady_in_air() \
+                and self.guidance.holds_still(dt_s):
+            steady.hold(sp, fs.next_check_s, fs.crash_vd_mps, st.ground_d_m)
+
+
+def _drops_steady(method: Callable[..., Any]) -> Callable[..., Any]:
+    """The Autopilot method, dropping the vehicle from the steady set first."""
+    @functools.wraps(method)
+    def changing(self: Autopilot, *args: Any, **kwargs: Any) -> Any:
+        steady = self.steady
+        if steady is not None and steady.on:
+            steady.drop()
+        return method(self, *args, **kwargs)
+    return changing
+
+
+for _name in STATE_CHANGING:
+    setattr(Autopilot, _name, _drops_steady(getattr(Autopilot, _name)))

@@ -141,6 +141,15 @@ class Guidance:
                                    yaw.yaw_rad, yaw.rate_radps)
         return True
 
+    def holds_still(self, dt_s: float) -> bool:
+        """Would the next track(dt_s) write the same setpoint and change nothing?  (The line
+        at rest on its target, the heading at rest on its, no region of interest, the
+        parameters as last read.)"""
+        traj, yaw = self.traj, self.yaw
+        return traj is not None and yaw is not None and traj.at_rest and \
+            self.roi_ne_m is None and self._params.version == self._param_version and \
+            yaw.at_rest(dt_s, self._yaw_rate_max_radps)
+
     def _face_roi(self, roi_ne_m: tuple[float, float], yaw: YawTrajectory) -> None:
         """Turn towards the region of interest (in the ROI modes, and further away than
         NAV_ACC_RAD, as PX4's heading update)."""

@@ -30,3 +30,8 @@ class LandDetector:
                 self.landed = True
         else:
             self._ground_time_s = 0.0
+
+    def steady_in_air(self) -> bool:
+        """Airborne with no ground time counting: an update above the ground band changes
+        nothing."""
+        return not self.landed and self._ground_time_s == 0.0

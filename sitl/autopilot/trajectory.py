@@ -167,6 +167,14 @@ class YawTrajectory:
         # turn the short way: keep the target within pi of the current setpoint
         self.target_rad = self.yaw_rad + math.remainder(yaw_rad - self.yaw_rad, 2.0 * math.pi)
 
+    def at_rest(self, dt_s: float, max_rate_radps: float) -> bool:
+        """Would update(dt_s, max_rate_radps) leave yaw and rate exactly as they are?  (On
+        the target, a +0 rate, a finite yaw that is not -0: adding the +0 step keeps it.)"""
+        yaw, rate = self.yaw_rad, self.rate_radps
+        return yaw == self.target_rad and math.isfinite(yaw) and max_rate_radps * dt_s > 0.0 \
+            and rate == 0.0 and math.copysign(1.0, rate) > 0.0 \
+            and (yaw != 0.0 or math.copysign(1.0, yaw) > 0.0)
+
     def update(self, dt_s: float, max_rate_radps: float) -> None:
         err = self.target_rad - self.yaw_rad
         # max(-lim, min(lim, err)) spelt out: cheaper than the builtins, same result and the

@@ -19,7 +19,8 @@ from sitl.autopilot.estimator import TruthEstimator
 from sitl.autopilot.notices import Outbox
 from sitl.autopilot.gains import GAIN_PARAMS, gains_row
 from sitl.autopilot.parameters import Parameters
-from sitl.autopilot.setpoint import C_DIM, O_DIM, O_THRUST_N, empty_setpoints
+from sitl.autopilot.setpoint import C_DIM, O_DIM, O_THRUST_N, SP_DIM, empty_setpoints
+from sitl.autopilot.steady import SteadySet
 from sitl.config.schema import HomeConfig, SensorNoiseConfig
 from sitl.physics.bodies import Integrator, RigidBodies
 from sitl.physics.model import VehicleModel
@@ -82,6 +83,8 @@ class Simulation:
         self.sensors = SensorSuite(n, noise, home, seed)
         self.estimator = TruthEstimator(n, noise, seed, STATE_DIM)
         self.outboxes = [Outbox() for _ in range(n)]   # survive a reboot (reset_vehicle)
+        # hovering vehicles whose ticks repeat are skipped (sitl.autopilot.steady)
+        self.steady = SteadySet(n, SP_DIM)
         self.autopilots = [self._new_autopilot(i) for i in range(n)]
         r = self.bodies.rotor_speed_radps.shape[1]
         self.setpoints = empty_setpoints(n)
@@ -128,6 +131,7 @@ class Simulation:
                        origin=origin, outbox=self.outboxes[i])
         if ini.armed_in_air:
             ap.start_in_air()
+        ap.steady = self.steady.slot(i)
         return ap
 
     def reset_vehicle(self, i: int) -> None:
@@ -139,6 +143,9 @@ class Simulation:
         self.ctrl_mem[i] = 0.0
         self.ctrl_out[i] = np.nan
         self.battery.consumed_mah[i] = 0.0
+        old = self.autopilots[i].steady
+        if old is not None:
+            old.drop()
         self._prev_vel[i] = self.bodies.state[i, VEL]
         self._accel_ned[i] = 0.0
         self.autopilots[i] = self._new_autopilot(i)
@@ -156,6 +163,9 @@ class Simulation:
 
     def _param_listener(self, i: int) -> Callable[[str, float], None]:
         def on_change(name: str, _value: float) -> None:
+            steady = self.autopilots[i].steady   # (any parameter may change the next tick)
+            if steady is not None:
+                steady.drop()
             if name in GAIN_PARAMS:
                 self.gains[i] = gains_row(self.params[i])
         return on_change
@@ -201,10 +211,13 @@ class Simulation:
         est = self.estimator.estimate
         if self._shifted:
             est[:, POS_N:POS_E + 1] -= self.origin_ne_m
-        # (per vehicle: rows by iteration, last thrusts as floats in one go; same values)
-        for ap, est_i, sp_i, thrust_n in zip(self.autopilots, est, self.setpoints,
-                                             self.ctrl_out[:, O_THRUST_N].tolist()):
-            ap.update(self.t_us, dt_ctrl_s, est_i, thrust_n, sp_i)
+        if self.steady.count:
+            self._update_autopilots_steady(dt_ctrl_s, est)
+        else:
+            # (per vehicle: rows by iteration, last thrusts as floats in one go; same values)
+            for ap, est_i, sp_i, thrust_n in zip(self.autopilots, est, self.setpoints,
+                                                 self.ctrl_out[:, O_THRUST_N].tolist()):
+                ap.update(self.t_us, dt_ctrl_s, est_i, thrust_n, sp_i)
         control.update(est, self.setpoints, self.gains, self.bodies.params, self.mix,
                        self.n_rotors, self.speed_min, self.speed_max, self.thrust_max,
                        self.ctrl_mem, dt_ctrl_s, self.bodies.rotor_speed_radps, self.ctrl_out)
@@ -212,6 +225,20 @@ class Simulation:
             self.bodies.rotor_speed_radps *= self.rotor_health
         armed = np.fromiter([ap.state.armed for ap in self.autopilots], np.bool_, self.n)
         self.battery.update(dt_ctrl_s, self.bodies.rotor_speed_radps, self._cm, armed)
+
+    def _update_autopilots_steady(self, dt_ctrl_s: float, est: np.ndarray) -> None:
+        """The autopilots' tick when some vehicles are steady: theirs repeat their setpoint
+        rows (written at once) and only keep their clock; the others tick in full."""
+        t_us, aps, sps = self.t_us, self.autopilots, self.setpoints
+        quiet = self.steady.quiet(t_us * 1e-6, est)
+        repeat = np.flatnonzero(quiet)
+        sps[repeat] = self.steady.rows[repeat]
+        t_s = t_us * 1e-6
+        for k in repeat.tolist():
+            aps[k].state.t_s = t_s   # (est: the same row of the same estimate array)
+        thrusts = self.ctrl_out[:, O_THRUST_N]
+        for k in np.flatnonzero(~quiet).tolist():
+            aps[k].update(t_us, dt_ctrl_s, est[k], float(thrusts[k]), sps[k])
 
     def set_rotor_health(self, i: int, rotor: int, factor: float) -> None:
         """Fault injection: rotor (0-based) of vehicle i spins at factor x its command

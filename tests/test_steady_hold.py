@@ -1,0 +1,130 @@
+"""A big hovering swarm repeats its steady vehicles' ticks without running their autopilots
+(sitl.autopilot.steady): every kind of event flown through it leaves each control period's
+setpoints, truth and estimate, and every vehicle's notices, bit for bit those of the same
+flight ticked in full."""
+
+from __future__ import annotations
+
+import hashlib
+
+import pytest
+
+import sitl.autopilot.steady as steady_module
+from live_vehicle import ROOT
+from sitl.api import Sim
+from sitl.autopilot import commands as c
+from sitl.autopilot.autopilot import Autopilot
+from sitl.autopilot.modes import FlightMode
+from sitl.autopilot.setpoint import SetpointKind
+from sitl.config.loader import load_scenario
+from sitl.sensors.faults import FailureType, FailureUnit
+
+N = 24
+SIM_S = 4.0
+
+SCENARIO = """vehicle = "{vehicle}"
+seed = 3
+[initial]
+position = [0.0, 0.0, -5.0]
+armed = true
+[run]
+duration = 60.0
+control_rate = 250.0
+[wind]
+mean = [3.0, 1.0, 0.0]
+turbulence = 0.5
+"""
+
+
+def _offboard(v) -> None:
+    v.offboard(SetpointKind.TRAJECTORY, pos=(1.0, 1.0, -6.0), yaw=0.5)
+
+
+# sim time (s) -> what happens then, to which vehicle
+EVENTS = [
+    (0.6, 1, lambda v: v.command(c.Reposition(3.0, 2.0, -6.0))),
+    (0.8, 2, lambda v: v.command(c.SetParam("MPC_YAWRAUTO_MAX", 30.0))),
+    (0.9, 3, lambda v: v.command(c.Reposition(yaw_rad=1.0))),
+    (1.0, 4, lambda v: v.command(c.SetRoi(10.0, 10.0))),
+    (1.1, 5, lambda v: v.command(c.Land())),
+    (1.2, 6, lambda v: v.inject_failure(FailureUnit.SENSOR_GPS, FailureType.OFF)),
+    (1.3, 7, lambda v: v.push((0.0, 0.0, 30.0))),
+    (1.6, 7, lambda v: v.push((0.0, 0.0, 0.0))),
+    (1.4, 8, lambda v: v.command(c.Disarm(force=True))),
+    (1.5, 9, lambda v: v.command(c.ChangeSpeed(2.0))),
+    (1.6, 9, lambda v: v.command(c.Reposition(-4.0, 0.0))),
+    (1.6, 10, lambda v: v.fail_motor(0, 0.6)),
+    (1.7, 11, lambda v: v.command(c.ReturnToLaunch())),
+    (1.8, 12, lambda v: v.command(c.SetHome(2.0, 2.0, 0.0))),
+    (1.9, 14, lambda v: v.command(c.Hold())),
+    (2.0, 16, lambda v: v.command(c.Orbit(radius_m=3.0, speed_mps=2.0))),
+    (2.1, 17, lambda v: v.command(c.SetParam("MC_ROLL_P", 5.0))),
+    (2.2, 18, lambda v: v.inject_failure(FailureUnit.SYSTEM_BATTERY, FailureType.WRONG,
+                                         value=0.1)),
+    (2.3, 19, lambda v: v.command(c.ResetParams())),        # refused: armed
+    (2.4, 20, lambda v: v.command(c.Reposition(0.0, 0.0, -0.05))),   # into the ground band
+    (2.5, 21, lambda v: v.command(c.SetParam("MPC_YAWRAUTO_MAX", 0.0))),   # a -0 yaw rate
+    *[(1.0 + 0.1 * k, 15, _offboard) for k in range(6)],
+    (1.2, 15, lambda v: v.command(c.SetMode(FlightMode.OFFBOARD))),   # then its stream stops
+    *[(0.5 * k, 13, lambda v: v.gcs_heartbeat()) for k in range(1, 8)],
+]
+
+
+def _fly(tmp_path, monkeypatch, min_vehicles: int) -> tuple[list[str], list, int]:
+    monkeypatch.setattr(steady_module, "MIN_VEHICLES", min_vehicles)
+    path = tmp_path / f"hover{min_vehicles}.toml"
+    path.write_text(SCENARIO.format(vehicle=ROOT / "configs" / "vehicles" / "seed_x.toml"))
+    sim = Sim(load_scenario(path), count=N)
+    s = sim.simulation
+    due = sorted(EVENTS, key=lambda e: e[0])
+    digests, most_steady = [], 0
+    period_s = s.control_dt_us * 1e-6
+    for k in range(1, int(round(SIM_S / period_s)) + 1):
+        while due and due[0][0] <= sim.t_s + 1e-9:
+            _, i, act = due.pop(0)
+            act(sim.vehicles[i])
+        sim.run_until(k * period_s)
+        most_steady = max(most_steady, s.steady.count)
+        digests.append(hashlib.sha256(s.setpoints.tobytes() + s.truth.tobytes() +
+                                      s.estimator.estimate.tobytes()).hexdigest())
+    said = [[(n.severity, n.text) for n in v.events()] for v in sim.vehicles]
+    states = [(v.armed, v.mode, v.landed_state) for v in sim.vehicles]
+    return digests, [said, states], most_steady
+
+
+def test_skipped_steady_ticks_are_bit_for_bit_the_full_ones(tmp_path, monkeypatch):
+    full, full_end, full_steady = _fly(tmp_path, monkeypatch, 10**9)
+    fast, fast_end, fast_steady = _fly(tmp_path, monkeypatch, 1)
+    assert full_steady == 0
+    assert fast_steady >= N - 4          # the skip did engage, for nearly all of them
+    first = next((k for k, (a, b) in enumerate(zip(full, fast)) if a != b), None)
+    assert first is None, f"control period {first} differs"
+    assert fast_end == full_end
+    said, states = fast_end
+    # the events took effect (so the equality above covers them)
+    assert states[8][0] is False and states[5][1] is FlightMode.LAND
+    assert states[11][1] is FlightMode.RTL and states[16][1] is FlightMode.ORBIT
+    assert any("denied" in text.lower() for _, text in said[19])
+
+
+@pytest.mark.parametrize("n, engaged", [(1, False), (steady_module.MIN_VEHICLES, True)])
+def test_the_skip_is_used_for_swarms_only(tmp_path, n, engaged):
+    path = tmp_path / "hover.toml"
+    path.write_text(SCENARIO.format(vehicle=ROOT / "configs" / "vehicles" / "seed_x.toml"))
+    sim = Sim(load_scenario(path), count=n)
+    sim.run_for(0.5)
+    assert sim.simulation.steady.count == (n if engaged else 0)
+
+
+def test_every_autopilot_method_but_its_reads_drops_the_vehicle_first():
+    # a method added later that changes the next tick must be listed (or it would be skipped)
+    reads = {"link_state", "orbit_status", "refuse", "update"}
+    public = {name for name, v in vars(Autopilot).items()
+              if not name.startswith("_") and callable(v)}
+    assert public - reads == set(steady_module.STATE_CHANGING)
+    sim = Sim(count=steady_module.MIN_VEHICLES)
+    slot = sim.simulation.autopilots[3].steady
+    slot.hold(sim.simulation.setpoints[3], 1.0, 2.0, 0.0)
+    assert sim.simulation.steady.count == 1
+    sim.vehicles[3].gcs_heartbeat()
+    assert sim.simulation.steady.count == 0 and not slot.on
