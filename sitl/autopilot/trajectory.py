@@ -155,6 +155,11 @@ class LineTrajectory:
         self.vel = (v0, v1, v2)
 
 
+def _positive(x: float) -> bool:
+    """x has no sign bit (+0 as well)."""
+    return math.copysign(1.0, x) > 0.0
+
+
 class YawTrajectory:
     """A heading setpoint that turns towards a target at a limited rate."""
 
@@ -168,12 +173,14 @@ class YawTrajectory:
         self.target_rad = self.yaw_rad + math.remainder(yaw_rad - self.yaw_rad, 2.0 * math.pi)
 
     def at_rest(self, dt_s: float, max_rate_radps: float) -> bool:
-        """Would update(dt_s, max_rate_radps) leave yaw and rate exactly as they are?  (On
-        the target, a +0 rate, a finite yaw that is not -0: adding the +0 step keeps it.)"""
+        """Would update(dt_s, max_rate_radps) leave yaw and rate exactly as they are?  (The
+        error +0, so the step is +0 and the rate stays +0; a finite yaw that is not -0,
+        which adding +0 would turn into +0.)"""
         yaw, rate = self.yaw_rad, self.rate_radps
-        return yaw == self.target_rad and math.isfinite(yaw) and max_rate_radps * dt_s > 0.0 \
-            and rate == 0.0 and math.copysign(1.0, rate) > 0.0 \
-            and (yaw != 0.0 or math.copysign(1.0, yaw) > 0.0)
+        err = self.target_rad - yaw
+        return err == 0.0 and _positive(err) and math.isfinite(yaw) and \
+            max_rate_radps * dt_s > 0.0 and rate == 0.0 and _positive(rate) and \
+            (yaw != 0.0 or _positive(yaw))
 
     def update(self, dt_s: float, max_rate_radps: float) -> None:
         err = self.target_rad - self.yaw_rad
