@@ -73,13 +73,17 @@ EVENTS = [
 ]
 
 
-def _fly(tmp_path, monkeypatch, min_vehicles: int) -> tuple[list[str], list, int]:
+def _fly(tmp_path, monkeypatch, min_vehicles: int, scenario: str | None,
+         events: list) -> tuple[list[str], list, int]:
     monkeypatch.setattr(steady_module, "MIN_VEHICLES", min_vehicles)
-    path = tmp_path / f"hover{min_vehicles}.toml"
-    path.write_text(SCENARIO.format(vehicle=ROOT / "configs" / "vehicles" / "seed_x.toml"))
-    sim = Sim(load_scenario(path), count=N)
+    loaded = None
+    if scenario is not None:
+        path = tmp_path / f"swarm{min_vehicles}.toml"
+        path.write_text(scenario.format(vehicle=ROOT / "configs" / "vehicles" / "seed_x.toml"))
+        loaded = load_scenario(path)
+    sim = Sim(loaded, count=N)
     s = sim.simulation
-    due = sorted(EVENTS, key=lambda e: e[0])
+    due = sorted(events, key=lambda e: e[0])
     digests, most_steady = [], 0
     period_s = s.control_dt_us * 1e-6
     for k in range(1, int(round(SIM_S / period_s)) + 1):
@@ -95,19 +99,50 @@ def _fly(tmp_path, monkeypatch, min_vehicles: int) -> tuple[list[str], list, int
     return digests, [said, states], most_steady
 
 
-def test_skipped_steady_ticks_are_bit_for_bit_the_full_ones(tmp_path, monkeypatch):
-    full, full_end, full_steady = _fly(tmp_path, monkeypatch, 10**9)
-    fast, fast_end, fast_steady = _fly(tmp_path, monkeypatch, 1)
+def _same_flight(tmp_path, monkeypatch, scenario: str | None, events: list) -> list:
+    full, full_end, full_steady = _fly(tmp_path, monkeypatch, 10**9, scenario, events)
+    fast, fast_end, fast_steady = _fly(tmp_path, monkeypatch, 1, scenario, events)
     assert full_steady == 0
     assert fast_steady >= N - 4          # the skip did engage, for nearly all of them
     first = next((k for k, (a, b) in enumerate(zip(full, fast)) if a != b), None)
     assert first is None, f"control period {first} differs"
     assert fast_end == full_end
-    said, states = fast_end
+    return fast_end
+
+
+def test_skipped_steady_ticks_in_the_air_are_bit_for_bit_the_full_ones(tmp_path, monkeypatch):
+    said, states = _same_flight(tmp_path, monkeypatch, SCENARIO, EVENTS)
     # the events took effect (so the equality above covers them)
     assert states[8][0] is False and states[5][1] is FlightMode.LAND
     assert states[11][1] is FlightMode.RTL and states[16][1] is FlightMode.ORBIT
     assert any("denied" in text.lower() for _, text in said[19])
+
+
+# the same on the ground: a disarmed swarm (no scenario)
+GROUND_EVENTS = [
+    (0.3, 1, lambda v: v.command(c.Arm())),
+    (0.4, 1, lambda v: v.command(c.Takeoff(3.0))),
+    (0.4, 2, lambda v: v.command(c.SetParam("COM_MOT_TEST_EN", 1))),
+    (0.5, 2, lambda v: v.command(c.MotorTest(0, 0.3, 0.5))),
+    (0.6, 3, lambda v: v.command(c.Reboot())),
+    (0.7, 4, lambda v: v.command(c.SetParam("MPC_XY_VEL_MAX", 4.0))),
+    (0.8, 5, lambda v: v.inject_failure(FailureUnit.SENSOR_GPS, FailureType.OFF)),
+    (0.9, 6, lambda v: v.command(c.SetHome(1.0, 1.0, 0.0))),
+    (1.0, 7, lambda v: v.push((0.0, 0.0, -40.0))),      # lifted while disarmed
+    (1.5, 7, lambda v: v.push((0.0, 0.0, 0.0))),
+    (1.0, 8, lambda v: v.command(c.Arm())),             # armed, idling on the ground
+    (1.1, 10, lambda v: v.command(c.Takeoff(2.0))),     # refused: disarmed
+    (1.2, 12, lambda v: v.command(c.Terminate())),
+    *[(0.5 * k, 9, lambda v: v.gcs_heartbeat()) for k in range(1, 8)],
+]
+
+
+def test_skipped_steady_ticks_on_the_ground_are_bit_for_bit_the_full_ones(tmp_path,
+                                                                          monkeypatch):
+    said, states = _same_flight(tmp_path, monkeypatch, None, GROUND_EVENTS)
+    assert states[1][0] is True and states[8][0] is True and states[0][0] is False
+    assert any("Motor test" in text for _, text in said[2])
+    assert any("denied" in text.lower() for _, text in said[10])
 
 
 @pytest.mark.parametrize("n, engaged", [(1, False), (steady_module.MIN_VEHICLES, True)])

@@ -354,6 +354,9 @@ class Autopilot:
             sp[SP_KIND] = _KIND_OFF
             if self.motor_test_run.running:
                 self.motor_test_run.write(t_s, sp)
+            elif steady is not None and ld.landed and not self._pending_air_start:
+                # on the ground, disarmed: steady at any height (an infinite ground plane)
+                steady.hold(sp, fs.next_check_s, fs.crash_vd_mps, math.inf)
             return
         st.nav.update(dt_s, height, sp)  # type: ignore[union-attr]
         if steady is not None and type(st.nav) is HoldMode:

@@ -1,13 +1,15 @@
-"""Vehicles whose next control tick would repeat their last one exactly: hovering in Hold.
+"""Vehicles whose next control tick would repeat their last one exactly: hovering in Hold, or
+disarmed on the ground.
 
 A vehicle holding position (Hold, the line setpoint at rest on its target, the heading on its
 target, no region of interest) writes the same setpoint row tick after tick, and its land
 detector, failsafes and modes change nothing, as long as three inputs stay inside bounds: the
 failsafes' next check is not due, the estimate does not descend faster than the crash
-detector's limit, and the vehicle is above the land detector's ground band.  A big hovering
-swarm spends most of its control tick on those repeats, one Python call per vehicle; the
-simulation instead checks the three bounds for every vehicle in one numpy pass and writes the
-repeated rows at once (docs/performance.md).
+detector's limit, and the vehicle is above the land detector's ground band.  A landed,
+disarmed vehicle with no motor test is the same, at any height.  A big swarm spends most of
+its control tick on those repeats, one Python call per vehicle; the simulation instead checks
+the three bounds for every vehicle in one numpy pass and writes the repeated rows at once
+(docs/performance.md).
 
 A full tick decides again whether the vehicle is steady.  Anything else that could change the
 next tick drops the vehicle first: every Autopilot method that changes state (see
