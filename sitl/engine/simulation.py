@@ -230,10 +230,10 @@ class Simulation:
         """The autopilots' tick when some vehicles are steady: theirs repeat their setpoint
         rows (written at once) and only keep their clock; the others tick in full."""
         t_us, aps, sps = self.t_us, self.autopilots, self.setpoints
-        quiet = self.steady.quiet(t_us * 1e-6, est)
+        t_s = t_us * 1e-6   # (as Autopilot.update computes it)
+        quiet = self.steady.quiet(t_s, est)
         repeat = np.flatnonzero(quiet)
         sps[repeat] = self.steady.rows[repeat]
-        t_s = t_us * 1e-6
         for k in repeat.tolist():
             aps[k].state.t_s = t_s   # (est: the same row of the same estimate array)
         thrusts = self.ctrl_out[:, O_THRUST_N]
