@@ -1,4 +1,4 @@
-"""Free loopback ports for tests, chosen where nothing else will take them before the vehicle binds.
+"""Free loopback ports for tests, where nothing else takes them before the vehicle binds them.
 
 A port that was free when a test chose it is taken by the time the vehicle binds it in two ways:
 the kernel hands it to some socket bound to port 0 (a client's, another test's), or the test in
@@ -36,8 +36,10 @@ def _candidate_range() -> range:
 
 def _worker_slice(ports: range) -> range:
     """This pytest-xdist worker's share of ports (all of them outside xdist)."""
-    worker, count = os.environ.get("PYTEST_XDIST_WORKER", ""), os.environ.get("PYTEST_XDIST_WORKER_COUNT", "")
-    if not (worker.startswith("gw") and worker[2:].isdigit() and count.isdigit() and int(count) > 0):
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+    count = os.environ.get("PYTEST_XDIST_WORKER_COUNT", "")
+    if not (worker.startswith("gw") and worker[2:].isdigit() and count.isdigit()
+            and int(count) > 0):
         return ports
     index, n = int(worker[2:]) % int(count), int(count)
     size = len(ports) // n
