@@ -6,6 +6,7 @@ flight ticked in full."""
 from __future__ import annotations
 
 import hashlib
+import itertools
 import math
 import struct
 
@@ -168,17 +169,16 @@ def test_every_autopilot_method_but_its_reads_drops_the_vehicle_first():
     assert sim.simulation.steady.count == 0 and not slot.on
 
 
-@pytest.mark.parametrize("yaw, target, rate", [
-    (yaw, target, rate) for yaw in (0.0, -0.0, 1.25, -3.0, math.inf)
-    for target in (0.0, -0.0, 1.25, -3.0, 1.25 + 1e-12, math.inf) for rate in (0.0, -0.0, 0.5)])
-def test_a_heading_at_rest_is_a_fixed_point_of_its_update(yaw, target, rate):
+def test_a_heading_at_rest_is_a_fixed_point_of_its_update():
     # signed zeros too: a -0 yaw rate in the repeated row would differ from the full tick's
-    for max_rate in (0.0, 1.0):
+    values = (0.0, -0.0, 1.25, -3.0, 1.25 + 1e-12, math.inf)
+    for yaw, target, rate, max_rate in itertools.product(values, values, (0.0, -0.0, 0.5),
+                                                         (0.0, 1.0)):
         h = YawTrajectory(yaw)
         h.target_rad, h.rate_radps = target, rate
         at_rest = h.at_rest(0.004, max_rate)
         before = (h.yaw_rad, h.rate_radps)
         h.update(0.004, max_rate)
         same = struct.pack("2d", *before) == struct.pack("2d", h.yaw_rad, h.rate_radps)
-        assert same or not at_rest, (before, (h.yaw_rad, h.rate_radps))
+        assert same or not at_rest, (yaw, target, rate, max_rate, (h.yaw_rad, h.rate_radps))
     assert YawTrajectory(1.25).at_rest(0.004, 1.0)
