@@ -1,7 +1,7 @@
 """A big hovering swarm repeats its steady vehicles' ticks without running their autopilots
 (sitl.autopilot.steady): every kind of event flown through it leaves each control period's
-setpoints, truth and estimate, and every vehicle's notices, bit for bit those of the same
-flight ticked in full."""
+setpoints, truth, estimate and battery, and every vehicle's notices, bit for bit those of the
+same flight ticked in full."""
 
 from __future__ import annotations
 
@@ -94,7 +94,8 @@ def _fly(tmp_path, monkeypatch, min_vehicles: int, scenario: str | None,
         sim.run_until(k * period_s)
         most_steady = max(most_steady, s.steady.count)
         digests.append(hashlib.sha256(s.setpoints.tobytes() + s.truth.tobytes() +
-                                      s.estimator.estimate.tobytes()).hexdigest())
+                                      s.estimator.estimate.tobytes() +
+                                      s.battery.consumed_mah.tobytes()).hexdigest())
     said = [[(n.severity, n.text) for n in v.events()] for v in sim.vehicles]
     states = [(v.armed, v.mode, v.landed_state) for v in sim.vehicles]
     return digests, [said, states], most_steady

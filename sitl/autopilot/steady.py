@@ -13,7 +13,9 @@ the three bounds for every vehicle in one numpy pass and writes the repeated row
 
 A full tick decides again whether the vehicle is steady.  Anything else that could change the
 next tick drops the vehicle first: every Autopilot method that changes state (see
-`STATE_CHANGING`), every parameter change, a reboot.
+`STATE_CHANGING`), every parameter change, a reboot.  A steady vehicle's clock
+(`AutopilotState.t_s`) is brought up to the last tick's time when it is dropped: only its
+update and those methods read it.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import math
 import numpy as np
 
 from sitl.autopilot.land_detector import GROUND_ALT_M
+from sitl.autopilot.state import AutopilotState
 from sitl.physics.state import POS_D, VEL_D
 
 MIN_VEHICLES = 16   # below this many vehicles, a numpy pass costs more than the calls it saves
@@ -48,11 +51,12 @@ class SteadySet:
         self.crash_vd_mps = np.zeros(n)
         self.ground_d_m = np.zeros(n)
         self.count = 0               # vehicles on (a plain int: tested every tick)
+        self.t_s = 0.0               # the time of the last tick (set by the simulation)
         self.enabled = n >= MIN_VEHICLES
 
-    def slot(self, i: int) -> "SteadySlot | None":
+    def slot(self, i: int, state: AutopilotState) -> "SteadySlot | None":
         """Vehicle i's handle on the set (None when the set is not used)."""
-        return SteadySlot(self, i) if self.enabled else None
+        return SteadySlot(self, i, state) if self.enabled else None
 
     def quiet(self, t_s: float, est: np.ndarray) -> np.ndarray:
         """A bool per vehicle: is its tick at t_s with estimate est a repeat of its last?
@@ -68,10 +72,10 @@ class SteadySet:
 class SteadySlot:
     """One vehicle's entry in a SteadySet."""
 
-    __slots__ = ("_set", "_i", "on")
+    __slots__ = ("_set", "_i", "_state", "on")
 
-    def __init__(self, steady: SteadySet, i: int) -> None:
-        self._set, self._i = steady, i
+    def __init__(self, steady: SteadySet, i: int, state: AutopilotState) -> None:
+        self._set, self._i, self._state = steady, i, state
         self.on = False
 
     def hold(self, sp_row: np.ndarray, next_check_s: float, crash_vd_mps: float,
@@ -87,8 +91,10 @@ class SteadySlot:
             s.count += 1
 
     def drop(self) -> None:
-        """The vehicle's next tick is a full one."""
+        """The vehicle's next tick is a full one (its clock brought up to the last tick)."""
         if self.on:
             self.on = False
-            self._set.on[self._i] = False
-            self._set.count -= 1
+            s = self._set
+            s.on[self._i] = False
+            s.count -= 1
+            self._state.t_s = s.t_s

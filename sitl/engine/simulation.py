@@ -98,6 +98,7 @@ class Simulation:
         self.thrust_max = np.array([m.max_thrust_n for m in models])
         self.ctrl_mem = np.zeros((n, C_DIM))
         self.ctrl_out = np.full((n, O_DIM), np.nan)
+        self._armed = np.zeros(n, dtype=np.bool_)   # each vehicle's, after its last tick
         for i, p in enumerate(params):
             p.subscribe(self._param_listener(i))
         self.battery = Battery(np.array([m.battery_cells for m in models]),
@@ -131,7 +132,7 @@ class Simulation:
                        origin=origin, outbox=self.outboxes[i])
         if ini.armed_in_air:
             ap.start_in_air()
-        ap.steady = self.steady.slot(i)
+        ap.steady = self.steady.slot(i, ap.state)
         return ap
 
     def reset_vehicle(self, i: int) -> None:
@@ -211,7 +212,9 @@ class Simulation:
         est = self.estimator.estimate
         if self._shifted:
             est[:, POS_N:POS_E + 1] -= self.origin_ne_m
-        if self.steady.count:
+        self.steady.t_s = self.t_us * 1e-6   # (as Autopilot.update computes it)
+        steady_tick = self.steady.count > 0   # (decided before the updates, which change it)
+        if steady_tick:
             self._update_autopilots_steady(dt_ctrl_s, est)
         else:
             # (per vehicle: rows by iteration, last thrusts as floats in one go; same values)
@@ -223,22 +226,24 @@ class Simulation:
                        self.ctrl_mem, dt_ctrl_s, self.bodies.rotor_speed_radps, self.ctrl_out)
         if self._faulty:  # a failed or degraded motor spins at a fraction of its command
             self.bodies.rotor_speed_radps *= self.rotor_health
-        armed = np.fromiter([ap.state.armed for ap in self.autopilots], np.bool_, self.n)
-        self.battery.update(dt_ctrl_s, self.bodies.rotor_speed_radps, self._cm, armed)
+        if not steady_tick:
+            self._armed = np.fromiter([ap.state.armed for ap in self.autopilots], np.bool_,
+                                      self.n)
+        self.battery.update(dt_ctrl_s, self.bodies.rotor_speed_radps, self._cm, self._armed)
 
     def _update_autopilots_steady(self, dt_ctrl_s: float, est: np.ndarray) -> None:
         """The autopilots' tick when some vehicles are steady: theirs repeat their setpoint
-        rows (written at once) and only keep their clock; the others tick in full."""
-        t_us, aps, sps = self.t_us, self.autopilots, self.setpoints
-        t_s = t_us * 1e-6   # (as Autopilot.update computes it)
-        quiet = self.steady.quiet(t_s, est)
+        rows (written at once; their clock, estimate row and armed flag stand, see
+        sitl.autopilot.steady); the others tick in full."""
+        t_us, aps, sps, steady = self.t_us, self.autopilots, self.setpoints, self.steady
+        quiet = steady.quiet(steady.t_s, est)
         repeat = np.flatnonzero(quiet)
-        sps[repeat] = self.steady.rows[repeat]
-        for k in repeat.tolist():
-            aps[k].state.t_s = t_s   # (est: the same row of the same estimate array)
-        thrusts = self.ctrl_out[:, O_THRUST_N]
+        sps[repeat] = steady.rows[repeat]
+        thrusts, armed = self.ctrl_out[:, O_THRUST_N], self._armed
         for k in np.flatnonzero(~quiet).tolist():
-            aps[k].update(t_us, dt_ctrl_s, est[k], float(thrusts[k]), sps[k])
+            ap = aps[k]
+            ap.update(t_us, dt_ctrl_s, est[k], float(thrusts[k]), sps[k])
+            armed[k] = ap.state.armed
 
     def set_rotor_health(self, i: int, rotor: int, factor: float) -> None:
         """Fault injection: rotor (0-based) of vehicle i spins at factor x its command
