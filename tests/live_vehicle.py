@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sitl.testing.vehicle import LiveVehicle, free_udp_ports, live_vehicle
+from sitl.testing.ports import free_udp_ports
+from sitl.testing.vehicle import LiveVehicle, live_vehicle
 
 ROOT = Path(__file__).resolve().parent.parent
 

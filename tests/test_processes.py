@@ -92,7 +92,7 @@ def test_merged_truth_log_grows_in_time_then_system_id_order(tmp_path):
 
 def test_lockstep_over_two_processes_on_one_control_channel(tmp_path):
     from sitl.links.control import ControlClient
-    from sitl.testing.vehicle import free_udp_ports
+    from sitl.testing.ports import free_udp_ports
 
     control = free_udp_ports(1)[0]
     truth = tmp_path / "truth.csv"
@@ -155,7 +155,7 @@ def _lockstep_truth(path, *extra: str) -> bytes:
     """swarm4's truth log of 6 s stepped over a lockstep control channel (run_until 6.0),
     then SIGTERM; with extra (e.g. --processes 2)."""
     from sitl.links.control import ControlClient
-    from sitl.testing.vehicle import free_udp_ports
+    from sitl.testing.ports import free_udp_ports
 
     control = free_udp_ports(1)[0]
     args = [sys.executable, "-m", "sitl", "run", "--config", str(SWARM4), "--lockstep",

@@ -9,7 +9,7 @@ from pymavlink import mavutil
 
 from conftest import deg_e7
 from live_vehicle import live_vehicle
-from sitl.testing.vehicle import free_udp_port_blocks
+from sitl.testing.ports import free_udp_port_blocks
 
 M = mavutil.mavlink
 HOME = (40.5, -74.25, 12.5)      # far from PX4's default (47.397742, 8.545594, 488)

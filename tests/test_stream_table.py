@@ -22,7 +22,7 @@ from sitl.links.mavlink.frames import write_frame
 from sitl.links.mavlink.payloads import PACKERS
 from sitl.links.mavlink.stream_table import BLOCK_BYTES
 from sitl.physics.state import YAW
-from sitl.testing.vehicle import free_udp_port_blocks
+from sitl.testing.ports import free_udp_port_blocks
 from test_payload_batch import _random_cases, columns_of
 
 

@@ -76,7 +76,7 @@ class SteadySlot:
 
     def __init__(self, steady: SteadySet, i: int, state: AutopilotState) -> None:
         self._set, self._i, self._state = steady, i, state
-        self.on = False
+        self.on = False   # = the set's on[i], as a plain bool: the autopilot tests it per tick
 
     def hold(self, sp_row: np.ndarray, next_check_s: float, crash_vd_mps: float,
              ground_d_m: float) -> None:

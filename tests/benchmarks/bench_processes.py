@@ -88,7 +88,7 @@ def _timed_and_told(n: int, processes: int, ports: tuple[int, int, int, int],
 
 def free_run(n: int, processes: int, duration_s: float) -> float:
     """Free run, every API port and the GCS port drained."""
-    from sitl.testing.vehicle import free_udp_port_blocks
+    from sitl.testing.ports import free_udp_port_blocks
 
     ports = free_udp_port_blocks(4, n)
     drain = _drain([*range(ports[0], ports[0] + n), ports[3]])
@@ -135,7 +135,7 @@ def real_time_with_gcs(n: int, processes: int, duration_s: float = 10.0
     station parsed) with one pymavlink
     connection on the GCS port parsing every message of all n vehicles, in a process of its
     own (the API ports drained)."""
-    from sitl.testing.vehicle import free_udp_port_blocks
+    from sitl.testing.ports import free_udp_port_blocks
 
     ports = free_udp_port_blocks(4, n)
     drain = _drain(list(range(ports[0], ports[0] + n)))

@@ -82,7 +82,7 @@ while time.time() < end:
 # ----------------------------------------------------------------------------- links swarm
 def _links_runtime(n: int):
     from sitl.app.vehicles import LinkPorts, RunOptions, build_runtime
-    from sitl.testing.vehicle import free_udp_port_blocks
+    from sitl.testing.ports import free_udp_port_blocks
 
     api, api_local, gcs_local, gcs = free_udp_port_blocks(4, n)
     runtime, _ = build_runtime(RunOptions(count=n, free_run=True,

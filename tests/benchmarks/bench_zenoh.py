@@ -51,7 +51,7 @@ print(n[0] - n0, time.perf_counter() - t0, flush=True)
 
 
 def world_lockstep(fig: Figures, sync_periods: int, per_worker: int = 4) -> None:
-    from sitl.testing.vehicle import free_udp_port_blocks
+    from sitl.testing.ports import free_udp_port_blocks
     from sitl.world.coordinator import Coordinator
 
     ep = f"tcp/127.0.0.1:{free_tcp_port()}"
